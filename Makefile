@@ -1,0 +1,37 @@
+# All set-up is done here: a fresh machine needs nothing installed by hand.
+PY      ?= python3.11
+VENV    := .venv
+VPY     := $(VENV)/bin/python
+BPY_VER ?= 5.0.1
+STAMP   := $(VENV)/.stamp-$(BPY_VER)
+CORE_SRC := $(wildcard rayvolume_core/src/rayvolume_core/*.c rayvolume_core/src/rayvolume_core/*.h rayvolume_core/src/rayvolume_core/*.py rayvolume_core/src/rayvolume_core/*.pyi) rayvolume_core/pyproject.toml rayvolume_core/setup.py
+
+.PHONY: venv core test test-core test-addon demo bench extension clean
+
+venv: $(STAMP)
+$(STAMP):
+	@bash tools/ensure_system_deps.sh
+	test -x $(VPY) || $(PY) -m venv $(VENV)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q "bpy==$(BPY_VER)" numpy pytest hypothesis matplotlib setuptools wheel
+	touch $@
+
+core: $(VENV)/.stamp-core
+$(VENV)/.stamp-core: $(STAMP) $(CORE_SRC)
+	$(VPY) -m pip install -q --no-build-isolation --no-deps --force-reinstall ./rayvolume_core
+	touch $@
+
+test: core
+	$(VPY) -m pytest -q tests
+
+test-core: core
+	$(VPY) -m pytest -q tests/core
+
+test-addon: core
+	$(VPY) -m pytest -q tests/addon
+
+bench: core
+	$(VPY) -m rayvolume_core.bench
+
+clean:
+	rm -rf $(VENV) build out rayvolume_core/build

@@ -1,0 +1,143 @@
+"""Ray-volume buffer: accumulated colour C and transmittance t from an eye to every voxel.
+
+The medium is the trilinear interpolation of the voxel samples, zero outside the grid.  Voxel
+(i, j, k) has its centre at index-space point (i, j, k); ``index_to_world`` maps index steps to
+world lengths, so extinction and emission are per world unit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["build", "build_exact", "cpu_count", "INTERPOLATIONS", "SUBGRIDS"]
+__version__ = "0.1.0"
+
+INTERPOLATIONS = ("linear", "cubic")
+SUBGRIDS = (1, 3)
+cpu_count = _core.cpu_count
+
+
+def _float32_array(value, name, ndim_options):
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"{name} must be a numpy float32 array, not {type(value).__name__}")
+    if value.dtype != np.float32:
+        raise TypeError(f"{name} must have dtype float32, not {value.dtype}")
+    if value.ndim not in ndim_options:
+        raise ValueError(f"{name} must have {' or '.join(map(str, ndim_options))} dimensions, not {value.ndim}")
+    if not value.flags.c_contiguous:
+        raise ValueError(f"{name} must be C-contiguous (use numpy.ascontiguousarray)")
+    return value
+
+
+def _vector(value, name):
+    try:
+        v = [float(x) for x in value]
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a sequence of 3 numbers") from None
+    if len(v) != 3:
+        raise ValueError(f"{name} must have 3 components, not {len(v)}")
+    if not all(math.isfinite(x) for x in v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    return v
+
+
+def _matrix(value):
+    if value is None:
+        return [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    m = np.asarray(value, dtype=np.float64)
+    if m.shape != (3, 3):
+        raise ValueError(f"index_to_world must be a 3x3 matrix, not shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError("index_to_world must be finite")
+    scale = float(np.abs(m).max())
+    if scale == 0.0 or abs(np.linalg.det(m)) <= 1e-12 * scale**3:
+        raise ValueError("index_to_world must be an invertible 3x3 matrix")
+    return [float(x) for x in m.reshape(-1)]
+
+
+def _view(eye, direction):
+    if (eye is None) == (direction is None):
+        raise ValueError("give exactly one of eye (perspective) and direction (orthographic)")
+    if eye is not None:
+        return _vector(eye, "eye"), False
+    d = _vector(direction, "direction")
+    if not any(d):
+        raise ValueError("direction must not be zero")
+    return d, True
+
+
+def _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
+         correction, clip_start, clip_end, exact):
+    extinction = _float32_array(extinction, "extinction", (3, 4))
+    emission = _float32_array(emission, "emission", (4,))
+    spatial = extinction.shape[:3]
+    if extinction.ndim == 4 and extinction.shape[3] != 3:
+        raise ValueError(f"extinction with 4 dimensions must be RGB (last axis 3), not {extinction.shape}")
+    if emission.shape != spatial + (3,):
+        raise ValueError(f"emission must have shape {spatial + (3,)} to match extinction, not {emission.shape}")
+    if min(spatial) < 1:
+        raise ValueError(f"extinction must have at least one voxel per axis, not shape {spatial}")
+    view, ortho = _view(eye, direction)
+    matrix = _matrix(index_to_world)
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, not {interpolation!r}")
+    if isinstance(subgrid, bool) or subgrid not in SUBGRIDS:
+        raise ValueError(f"subgrid must be 1 or 3, not {subgrid!r}")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise ValueError(f"threads must be an integer >= 0, not {threads!r}")
+    clip_start = float(clip_start)
+    clip_end = float(clip_end)
+    if not (math.isfinite(clip_start) and clip_start >= 0.0):
+        raise ValueError(f"clip_start must be finite and >= 0, not {clip_start}")
+    if not clip_end > clip_start:
+        raise ValueError(f"clip_end must be greater than clip_start, not {clip_end}")
+    clip_end = min(clip_end, 1.0e300)
+
+    def one(ext):
+        color = np.empty(spatial + (3,), np.float32)
+        trans = np.empty(spatial, np.float32)
+        _core._build(ext, emission, color, trans, view, ortho, matrix,
+                     INTERPOLATIONS.index(interpolation), int(subgrid), bool(correction), int(threads),
+                     clip_start, clip_end, exact)
+        return color, trans
+
+    if extinction.ndim == 3:
+        return one(extinction)
+    # RGB extinction: each channel's light travels through its own medium.
+    color = np.empty(spatial + (3,), np.float32)
+    trans = np.empty(spatial + (3,), np.float32)
+    for ch in range(3):
+        c, t = one(np.ascontiguousarray(extinction[..., ch]))
+        color[..., ch] = c[..., ch]
+        trans[..., ch] = t
+    return color, trans
+
+
+def build(extinction, emission, *, eye=None, direction=None, index_to_world=None, interpolation="linear",
+          subgrid=1, threads=0, correction=True, clip_start=0.0, clip_end=math.inf):
+    """Build the ray-volume by wavefront propagation (the paper's method).
+
+    Exactly one of ``eye`` (perspective, index space, anywhere) and ``direction`` (orthographic,
+    camera -> scene, index space) is given.  ``interpolation`` is "linear" or "cubic" (limited, no
+    overshoot); ``subgrid`` 3 makes every shell's lattice three times denser.  ``correction=False``
+    gives the paper's scheme without the radial correction of the previous shell's values.
+    ``clip_start`` / ``clip_end`` (world lengths from the eye, perspective only) limit the part of
+    each ray that counts, as Blender's camera clipping does.  ``extinction`` may be RGB
+    (nx, ny, nz, 3); transmittance is then RGB too.
+
+    Returns ``(color, transmittance)``: float32 (nx, ny, nz, 3) and (nx, ny, nz) [or (..., 3)].
+    """
+    return _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
+                correction, clip_start, clip_end, False)
+
+
+def build_exact(extinction, emission, *, eye=None, direction=None, index_to_world=None, threads=0,
+                clip_start=0.0, clip_end=math.inf):
+    """The long-characteristics reference: every ray marched on its own through the trilinear
+    medium (exact to about 1e-7 relative).  Same arguments and outputs as :func:`build`."""
+    return _run(extinction, emission, eye, direction, index_to_world, "linear", 1, threads, True,
+                clip_start, clip_end, True)

@@ -1,0 +1,274 @@
+/* Python glue of the ray-volume core: buffer-protocol inputs checked here, kernels run with the
+ * GIL released, one exit path releasing every buffer.  Limited API 3.11: one abi3 wheel. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "rv_common.h"
+
+typedef struct {
+    Py_buffer ext, emi, col, tra;
+    int have_ext, have_emi, have_col, have_tra;
+} rv_buffers;
+
+static void release(rv_buffers *b)
+{
+    if (b->have_ext) PyBuffer_Release(&b->ext);
+    if (b->have_emi) PyBuffer_Release(&b->emi);
+    if (b->have_col) PyBuffer_Release(&b->col);
+    if (b->have_tra) PyBuffer_Release(&b->tra);
+}
+
+static int is_float32(const Py_buffer *v)
+{
+    const char *f = v->format ? v->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') f++;
+    return v->itemsize == 4 && f[0] == 'f' && f[1] == '\0';
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *view, int writable, const char *name, int ndim,
+                      const Py_ssize_t *shape, int last)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) != 0) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s float32 array", name,
+                     writable ? " writable" : "");
+        return -1;
+    }
+    if (!is_float32(view)) {
+        PyErr_Format(PyExc_TypeError, "%s must have dtype float32", name);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    if (view->ndim != ndim || (last && view->shape[ndim - 1] != last)) {
+        PyErr_Format(PyExc_ValueError, "%s must have %d dimensions%s", name, ndim,
+                     last ? " with the last of size 3" : "");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    if (shape) {
+        for (int a = 0; a < 3; a++) {
+            if (view->shape[a] != shape[a]) {
+                PyErr_Format(PyExc_ValueError, "%s shape does not match extinction's (%zd, %zd, %zd)", name,
+                             shape[0], shape[1], shape[2]);
+                PyBuffer_Release(view);
+                return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *name)
+{
+    if (!PySequence_Check(seq) || PySequence_Size(seq) != n) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_ValueError, "%s must be a sequence of %zd numbers", name, n);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = PySequence_GetItem(seq, i);
+        out[i] = item ? PyFloat_AsDouble(item) : -1.0;
+        Py_XDECREF(item);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_TypeError, "%s must contain numbers", name);
+            return -1;
+        }
+        if (!isfinite(out[i])) {
+            PyErr_Format(PyExc_ValueError, "%s must be finite", name);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Copy the medium into the padded cells; returns the flat index of the first invalid voxel and
+ * which input it was in (1: extinction, 2: emission), or -1. */
+static long fill_cells(rv_job *j, const float *ext, const float *emi, int *which)
+{
+    long v = 0;
+    for (long x = 0; x < j->nx; x++)
+        for (long y = 0; y < j->ny; y++) {
+            rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+            for (long z = 0; z < j->nz; z++, v++) {
+                float e = ext[v];
+                if (!(e >= 0.0f && e <= FLT_MAX)) { *which = 1; return v; }
+                row[z].phi = e;
+                for (int ch = 0; ch < 3; ch++) {
+                    float q = emi[3 * v + ch];
+                    if (!(q >= 0.0f && q <= FLT_MAX)) { *which = 2; return v; }
+                    row[z].psi[ch] = q;
+                }
+                row[z].t = 1.0f;
+            }
+        }
+    return -1;
+}
+
+static int default_threads(void)
+{
+    long n = 1;
+#ifdef _SC_NPROCESSORS_ONLN
+    n = sysconf(_SC_NPROCESSORS_ONLN);
+#endif
+    return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
+}
+
+static const char build_doc[] =
+    "_build(extinction, emission, color_out, transmittance_out, view, ortho, index_to_world, "
+    "interpolation, subgrid, correct, threads, clip_start, clip_end, exact)\n"
+    "Low-level entry; use rayvolume_core.build().";
+
+static PyObject *py_build(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *ext_o, *emi_o, *col_o, *tra_o, *view_o, *m_o;
+    int ortho, interp, subgrid, correct, threads, exact;
+    double clip_start, clip_end;
+    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
+                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact))
+        return NULL;
+
+    rv_buffers b;
+    memset(&b, 0, sizeof b);
+    rv_job j;
+    memset(&j, 0, sizeof j);
+    PyObject *result = NULL;
+    double view[3];
+
+    if (interp != RV_LINEAR && interp != RV_CUBIC) {
+        PyErr_SetString(PyExc_ValueError, "interpolation must be linear or cubic");
+        goto done;
+    }
+    if (subgrid != 1 && subgrid != 3) {
+        PyErr_SetString(PyExc_ValueError, "subgrid must be 1 or 3");
+        goto done;
+    }
+    if (read_doubles(view_o, view, 3, ortho ? "direction" : "eye") != 0) goto done;
+    if (read_doubles(m_o, j.m, 9, "index_to_world") != 0) goto done;
+    if (!(clip_start >= 0.0) || !(clip_end > clip_start) || isnan(clip_end)) {
+        PyErr_SetString(PyExc_ValueError, "clip_start must be >= 0 and below clip_end");
+        goto done;
+    }
+    if (ortho && view[0] == 0.0 && view[1] == 0.0 && view[2] == 0.0) {
+        PyErr_SetString(PyExc_ValueError, "direction must not be zero");
+        goto done;
+    }
+    if (get_buffer(ext_o, &b.ext, 0, "extinction", 3, NULL, 0) != 0) goto done;
+    b.have_ext = 1;
+    const Py_ssize_t *shape = b.ext.shape;
+    if (get_buffer(emi_o, &b.emi, 0, "emission", 4, shape, 3) != 0) goto done;
+    b.have_emi = 1;
+    if (get_buffer(col_o, &b.col, 1, "color_out", 4, shape, 3) != 0) goto done;
+    b.have_col = 1;
+    if (get_buffer(tra_o, &b.tra, 1, "transmittance_out", 3, shape, 0) != 0) goto done;
+    b.have_tra = 1;
+    for (int a = 0; a < 3; a++) {
+        if (shape[a] < 1 || shape[a] > (1 << 20)) {
+            PyErr_SetString(PyExc_ValueError, "extinction must have between 1 and 2**20 voxels per axis");
+            goto done;
+        }
+    }
+
+    double *m = j.m;
+    double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
+               + m[2] * (m[3] * m[7] - m[4] * m[6]);
+    double scale = 0.0;
+    for (int i = 0; i < 9; i++) scale = fmax(scale, fabs(m[i]));
+    if (!(fabs(det) > 1e-12 * scale * scale * scale) || !isfinite(det)) {
+        PyErr_SetString(PyExc_ValueError, "index_to_world must be an invertible 3x3 matrix");
+        goto done;
+    }
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            j.g[3 * r + c] = m[r] * m[c] + m[3 + r] * m[3 + c] + m[6 + r] * m[6 + c];
+
+    j.nx = (int)shape[0];
+    j.ny = (int)shape[1];
+    j.nz = (int)shape[2];
+    j.px = j.nx + 2;
+    j.py = j.ny + 2;
+    j.pz = j.nz + 2;
+    j.ortho = ortho;
+    memcpy(ortho ? j.dir : j.eye, view, sizeof view);
+    if (!ortho) {
+        for (int a = 0; a < 3; a++) {
+            if (fabs(view[a]) > 1e12) {
+                PyErr_SetString(PyExc_ValueError, "eye is too far from the grid (over 1e12 voxels): use direction");
+                goto done;
+            }
+        }
+    }
+    j.interp = interp;
+    j.subgrid = subgrid;
+    j.correct = correct;
+    j.nthreads = threads > 0 ? (threads > 256 ? 256 : threads) : default_threads();
+    j.clip_start = clip_start;
+    j.clip_end = clip_end;
+    j.clipped = clip_start > 0.0 || clip_end < 1e300;
+    j.out_c = b.col.buf;
+    j.out_t = b.tra.buf;
+
+    size_t ncell = (size_t)j.px * j.py * j.pz;
+    j.cells = calloc(ncell, sizeof(rv_cell));
+    if (!j.cells) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (size_t i = 0; i < ncell; i++) j.cells[i].t = 1.0f;
+
+    int which = 0, rc = 0;
+    long bad;
+    Py_BEGIN_ALLOW_THREADS
+    bad = fill_cells(&j, b.ext.buf, b.emi.buf, &which);
+    if (bad < 0) {
+        if (exact) rc = rv_run_exact(&j);
+        else if (ortho) rc = rv_run_ortho(&j);
+        else rc = rv_run_persp(&j);
+    }
+    Py_END_ALLOW_THREADS
+    if (bad >= 0) {
+        long z = bad % j.nz, y = (bad / j.nz) % j.ny, x = bad / ((long)j.ny * j.nz);
+        PyErr_Format(PyExc_ValueError, "%s must be finite and >= 0 (voxel (%ld, %ld, %ld))",
+                     which == 1 ? "extinction" : "emission", x, y, z);
+        goto done;
+    }
+    if (rc != 0) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    result = Py_NewRef(Py_None);
+
+done:
+    free(j.cells);
+    release(&b);
+    return result;
+}
+
+static PyObject *py_cpu_count(PyObject *self, PyObject *noargs)
+{
+    (void)self;
+    (void)noargs;
+    return PyLong_FromLong(default_threads());
+}
+
+static PyMethodDef methods[] = {
+    {"_build", py_build, METH_VARARGS, build_doc},
+    {"cpu_count", py_cpu_count, METH_NOARGS, "Threads used when threads=0."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_core", "Ray-volume propagator (C core).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__core(void)
+{
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,173 @@
+/* Shared types and small numerical helpers of the ray-volume propagator. */
+#ifndef RV_COMMON_H
+#define RV_COMMON_H
+
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+enum { RV_LINEAR = 0, RV_CUBIC = 1 };
+
+/* One padded voxel: propagated state (C, t) next to the medium (phi, psi), so that a
+ * stencil fetch touches a single 32-byte block. */
+typedef struct {
+    float c[3], t;
+    float phi, psi[3];
+} rv_cell;
+
+typedef struct {
+    int nx, ny, nz;          /* grid size */
+    int px, py, pz;          /* padded size: one zero-medium layer on every side */
+    rv_cell *cells;          /* px*py*pz, index of voxel (i,j,k) with i in [-1, nx] */
+    float *rad;              /* per padded voxel: distance from the eye minus rad0 (perspective) */
+    double rad0;
+    int clipped;             /* clip range narrower than [0, inf) */
+    double m[9];             /* index -> world, row major */
+    double g[9];             /* m^T m: world length^2 of an index displacement */
+    int ortho;
+    double eye[3];           /* perspective eye, index space */
+    double dir[3];           /* orthographic direction, index space */
+    int interp, subgrid, correct, nthreads;
+    double clip_start, clip_end;   /* world distances from the eye (perspective only) */
+    float *out_c, *out_t;    /* unpadded outputs */
+} rv_job;
+
+static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
+{
+    return ((size_t)(i + 1) * (size_t)j->py + (size_t)(y + 1)) * (size_t)j->pz + (size_t)(k + 1);
+}
+
+static inline int rv_in_pad(const rv_job *j, long i, long y, long k)
+{
+    return i >= -1 && i <= j->nx && y >= -1 && y <= j->ny && k >= -1 && k <= j->nz;
+}
+
+/* World length of an index-space displacement w. */
+static inline double rv_len(const rv_job *j, const double w[3])
+{
+    const double *g = j->g;
+    double q = w[0] * (g[0] * w[0] + 2.0 * g[1] * w[1] + 2.0 * g[2] * w[2])
+             + w[1] * (g[4] * w[1] + 2.0 * g[5] * w[2])
+             + w[2] * g[8] * w[2];
+    return q > 0.0 ? sqrt(q) : 0.0;
+}
+
+/* Length of the part of the world interval [a, b] (distances from the eye) inside the clip range. */
+static inline double rv_clipped(const rv_job *j, double a, double b)
+{
+    double lo = a > j->clip_start ? a : j->clip_start;
+    double hi = b < j->clip_end ? b : j->clip_end;
+    return hi > lo ? hi - lo : 0.0;
+}
+
+/* exp for the kernels: inlined, about 2e-7 relative error, 0 below -87 and capped at exp(88). */
+static inline float rv_exp(float x)
+{
+    if (x < -87.0f) return 0.0f;
+    if (x > 88.0f) x = 88.0f;
+    float t = x * 1.44269504088896341f;
+    float r = (t + 12582912.0f) - 12582912.0f;   /* round to nearest */
+    float f = t - r;
+    float p = 1.0f + f * (0.693147181f + f * (0.240226507f + f * (0.0555041087f +
+              f * (0.00961812911f + f * (0.00133335581f + f * 0.000154035304f)))));
+    union { float f; int32_t i; } u;
+    u.i = ((int32_t)r + 127) << 23;
+    return p * u.f;
+}
+
+static inline float rv_fin(float x)
+{
+    return x < FLT_MAX ? x : FLT_MAX;
+}
+
+/* A lattice value moved along its own ray by a world length delta (negative: towards the eye),
+ * through a medium taken as constant (phi, psi) over that short piece.  Used to bring the
+ * stencil values of the previous shell to the crossing point's distance from the eye, which
+ * removes the plane-versus-sphere bias of the paper's scheme. */
+static inline void rv_shift(const rv_cell *q, float delta, float out[4])
+{
+    float x = q->phi * delta;           /* optical depth removed (delta > 0) or added */
+    float g, e;
+    if (fabsf(x) < 1e-3f) {
+        g = 1.0f + x * (1.0f + 0.5f * x);
+        e = 1.0f + x * (0.5f + x * (1.0f / 6.0f));
+    } else {
+        g = rv_exp(x > 80.0f ? 80.0f : x);
+        e = (g - 1.0f) / x;
+    }
+    float t = q->t * g;
+    float k = q->t * delta * e;         /* d C = -k psi */
+    if (t > 1.0f) t = 1.0f;
+    for (int ch = 0; ch < 3; ch++) {
+        float c = q->c[ch] - k * q->psi[ch];
+        out[ch] = c > 0.0f ? rv_fin(c) : 0.0f;
+    }
+    out[3] = t;
+}
+
+/* One propagation step over world length delta through a medium averaged to (phi, psi). */
+static inline void rv_step(const float in[4], float phi, const float psi[3], float delta, rv_cell *out)
+{
+    float y = phi * delta;
+    float et, gl;                       /* exp(-y) and (1 - exp(-y)) / phi */
+    if (y < 1e-3f) {
+        et = 1.0f - y * (1.0f - 0.5f * y);
+        gl = delta * (1.0f - y * (0.5f - y * (1.0f / 6.0f)));
+    } else {
+        et = rv_exp(-y);
+        gl = (1.0f - et) / phi;
+    }
+    float tw = in[3] * gl;
+    for (int ch = 0; ch < 3; ch++) out->c[ch] = rv_fin(in[ch] + tw * psi[ch]);
+    out->t = in[3] * et;
+}
+
+/* Catmull-Rom weights for a fraction f in [0, 1): stencil points -1, 0, 1, 2. */
+static inline void rv_cubic_weights(float f, float w[4])
+{
+    float f2 = f * f, f3 = f2 * f;
+    w[0] = 0.5f * (-f3 + 2.0f * f2 - f);
+    w[1] = 0.5f * (3.0f * f3 - 5.0f * f2 + 2.0f);
+    w[2] = 0.5f * (-3.0f * f3 + 4.0f * f2 + f);
+    w[3] = 0.5f * (f3 - f2);
+}
+
+/* Limiter: blend from the linear to the cubic value with one factor for all four channels,
+ * so that every channel stays inside the range [lo, hi] of the cell around the point.  One
+ * common factor keeps C = S (1 - t) exact when emission is proportional to extinction. */
+static inline void rv_limit(float lin[4], const float cub[4], const float lo[4], const float hi[4])
+{
+    float th = 1.0f;
+    for (int ch = 0; ch < 4; ch++) {
+        float d = cub[ch] - lin[ch];
+        if (d > 0.0f && cub[ch] > hi[ch]) {
+            float a = (hi[ch] - lin[ch]) / d;
+            if (a < th) th = a;
+        } else if (d < 0.0f && cub[ch] < lo[ch]) {
+            float a = (lo[ch] - lin[ch]) / d;
+            if (a < th) th = a;
+        }
+    }
+    if (th < 0.0f) th = 0.0f;
+    for (int ch = 0; ch < 4; ch++) lin[ch] += th * (cub[ch] - lin[ch]);
+}
+
+/* Trilinear medium at an index-space point (zero outside the padded box). */
+void rv_sample_medium(const rv_job *j, const double x[3], float *phi, float psi[3]);
+
+/* Exact (long-characteristics) C and t at point b, ray from a (world distance measured from a). */
+void rv_march(const rv_job *j, const double a[3], const double b[3], int clip, float out[4]);
+
+/* Thread pool: run fn(job, tid, nthreads, arg) on every thread; fn calls rv_barrier itself. */
+typedef struct rv_barrier rv_barrier;
+void rv_barrier_wait(rv_barrier *b);
+typedef void (*rv_task)(rv_job *job, int tid, int nth, rv_barrier *bar, void *arg);
+int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg);
+
+/* Kernels. Return 0 on success, -1 on allocation failure. */
+int rv_run_exact(rv_job *job);
+int rv_run_persp(rv_job *job);
+int rv_run_ortho(rv_job *job);
+
+#endif

@@ -1,0 +1,219 @@
+/* Orthographic ray-volume: a planar wavefront swept slice by slice along the axis closest to the
+ * view direction.  Every voxel's ray crosses the previous slice at the same offset, so the
+ * interpolation weights are the same for the whole build. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "rv_common.h"
+
+typedef struct {
+    int k, a0, a1;           /* sweep axis and the two slice axes */
+    int sg;                  /* sweep direction along k */
+    int n[3];
+    double off[2];           /* crossing point on the previous slice, relative to the voxel */
+    float step;              /* world length between slices along a ray */
+    int sub;
+    /* sub-grid slices: (3 n[a0] + 4) x (3 n[a1] + 4) cells, two of them */
+    long sa, sb;
+    rv_cell *slice[2];
+} rv_ortho_geo;
+
+static void geo_init(const rv_job *j, rv_ortho_geo *g)
+{
+    const double *d = j->dir;
+    g->n[0] = j->nx;
+    g->n[1] = j->ny;
+    g->n[2] = j->nz;
+    g->k = 0;
+    for (int a = 1; a < 3; a++) if (fabs(d[a]) > fabs(d[g->k])) g->k = a;
+    g->a0 = g->k == 0 ? 1 : 0;
+    g->a1 = g->k == 2 ? 1 : 2;
+    g->sg = d[g->k] > 0 ? 1 : -1;
+    double dk = fabs(d[g->k]);
+    g->off[0] = -d[g->a0] / dk;
+    g->off[1] = -d[g->a1] / dk;
+    double w[3] = {d[0] / dk, d[1] / dk, d[2] / dk};
+    g->step = (float)rv_len(j, w);
+}
+
+static inline size_t cell_at(const rv_job *j, const rv_ortho_geo *g, long a, long b, long kk, int *inside)
+{
+    long c[3];
+    c[g->a0] = a;
+    c[g->a1] = b;
+    c[g->k] = kk;
+    *inside = rv_in_pad(j, c[0], c[1], c[2]);
+    return *inside ? rv_idx(j, c[0], c[1], c[2]) : 0;
+}
+
+/* Value and medium of lattice point (a, b): from the padded cells or a sub-grid slice. */
+static inline const rv_cell *lattice(const rv_job *j, const rv_ortho_geo *g, const rv_cell *prev, long a, long b,
+                                     long kk)
+{
+    if (prev) {
+        long ia = a + 3, ib = b + 3;
+        if (ia < 0 || ib < 0 || ia >= g->sa || ib >= g->sb) return NULL;
+        return &prev[ia * g->sb + ib];
+    }
+    int inside;
+    size_t i = cell_at(j, g, a, b, kk, &inside);
+    return inside ? &j->cells[i] : NULL;
+}
+
+/* Interpolate the previous slice at (A + fa, B + fb). */
+static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *prev, long A, long B, float fa,
+                        float fb, long kk, float val[4], float *phi, float psi[3], const float cw[2][4])
+{
+    float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
+    const float bw[4] = {(1 - fa) * (1 - fb), fa * (1 - fb), (1 - fa) * fb, fa * fb};
+    memset(val, 0, 4 * sizeof(float));
+    *phi = 0.0f;
+    psi[0] = psi[1] = psi[2] = 0.0f;
+    float v[4][8];   /* C, t, phi, psi of the four corners */
+    for (int q = 0; q < 4; q++) {
+        const rv_cell *c = lattice(j, g, prev, A + (q & 1), B + (q >> 1), kk);
+        if (c) {
+            v[q][0] = c->c[0]; v[q][1] = c->c[1]; v[q][2] = c->c[2]; v[q][3] = c->t;
+            v[q][4] = c->phi; v[q][5] = c->psi[0]; v[q][6] = c->psi[1]; v[q][7] = c->psi[2];
+        } else {
+            for (int ch = 0; ch < 8; ch++) v[q][ch] = ch == 3 ? 1.0f : 0.0f;
+        }
+        for (int ch = 0; ch < 4; ch++) {
+            if (bw[q] > 0.0f || q == 0) {
+                if (v[q][ch] < lo[ch]) lo[ch] = v[q][ch];
+                if (v[q][ch] > hi[ch]) hi[ch] = v[q][ch];
+            }
+        }
+    }
+    float r[8];
+    for (int ch = 0; ch < 8; ch++) {
+        /* nested lerps: equal corners give that value exactly */
+        float a = v[0][ch] + fa * (v[1][ch] - v[0][ch]), b = v[2][ch] + fa * (v[3][ch] - v[2][ch]);
+        r[ch] = a + fb * (b - a);
+    }
+    memcpy(val, r, 4 * sizeof(float));
+    *phi = r[4];
+    memcpy(psi, r + 5, 3 * sizeof(float));
+    if (j->interp != RV_CUBIC) return;
+    float cub[4] = {0, 0, 0, 0};
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            float w = cw[0][ia] * cw[1][ib];
+            const rv_cell *c = lattice(j, g, prev, A - 1 + ia, B - 1 + ib, kk);
+            if (c) {
+                cub[0] += w * c->c[0]; cub[1] += w * c->c[1]; cub[2] += w * c->c[2]; cub[3] += w * c->t;
+            } else {
+                cub[3] += w;
+            }
+        }
+    rv_limit(val, cub, lo, hi);
+}
+
+typedef struct {
+    rv_ortho_geo geo;
+} ortho_arg;
+
+static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    const rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
+    double fl0 = floor(g->off[0]), fl1 = floor(g->off[1]);
+    float fa = (float)(g->off[0] - fl0), fb = (float)(g->off[1] - fl1);
+    float cw[2][4];
+    rv_cubic_weights(fa, cw[0]);
+    rv_cubic_weights(fb, cw[1]);
+    long nk = g->n[g->k];
+    long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    for (long kk = first;; kk += g->sg) {
+        for (long a = -1 + tid; a <= g->n[g->a0]; a += nth) {
+            for (long b = -1; b <= g->n[g->a1]; b++) {
+                int inside;
+                rv_cell *out = &j->cells[cell_at(j, g, a, b, kk, &inside)];
+                float val[4], phi, psi[3];
+                interpolate(j, g, NULL, a + (long)fl0, b + (long)fl1, fa, fb, kk - g->sg, val, &phi, psi, cw);
+                float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
+                               0.5f * (psi[2] + out->psi[2])};
+                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+            }
+        }
+        rv_barrier_wait(bar);
+        if (kk == last) break;
+    }
+}
+
+static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
+    double o0 = 3.0 * g->off[0], o1 = 3.0 * g->off[1];
+    double fl0 = floor(o0), fl1 = floor(o1);
+    float fa = (float)(o0 - fl0), fb = (float)(o1 - fl1);
+    float cw[2][4];
+    rv_cubic_weights(fa, cw[0]);
+    rv_cubic_weights(fb, cw[1]);
+    long nk = g->n[g->k];
+    long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    int cur = 0;
+    for (long kk = first;; kk += g->sg) {
+        rv_cell *prev = kk == first ? NULL : g->slice[cur ^ 1];
+        rv_cell *dst = g->slice[cur];
+        for (long ia = tid; ia < g->sa; ia += nth) {
+            long A = ia - 3;
+            for (long ib = 0; ib < g->sb; ib++) {
+                long B = ib - 3;
+                rv_cell *out = &dst[ia * g->sb + ib];
+                double x[3];
+                x[g->a0] = A / 3.0;
+                x[g->a1] = B / 3.0;
+                x[g->k] = (double)kk;
+                rv_sample_medium(j, x, &out->phi, out->psi);
+                float val[4] = {0, 0, 0, 1}, phi = 0.0f, psi[3] = {0, 0, 0};
+                if (prev) interpolate(j, g, prev, A + (long)fl0, B + (long)fl1, fa, fb, 0, val, &phi, psi, cw);
+                float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
+                               0.5f * (psi[2] + out->psi[2])};
+                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+                if (A % 3 == 0 && B % 3 == 0 && A >= 0 && B >= 0 && kk >= 0 && kk < nk) {
+                    long c[3];
+                    c[g->a0] = A / 3;
+                    c[g->a1] = B / 3;
+                    c[g->k] = kk;
+                    if (c[g->a0] < g->n[g->a0] && c[g->a1] < g->n[g->a1]) {
+                        size_t v = ((size_t)c[0] * j->ny + c[1]) * j->nz + c[2];
+                        memcpy(&j->out_c[3 * v], out->c, 3 * sizeof(float));
+                        j->out_t[v] = out->t;
+                    }
+                }
+            }
+        }
+        rv_barrier_wait(bar);
+        cur ^= 1;
+        if (kk == last) break;
+    }
+}
+
+int rv_run_ortho(rv_job *j)
+{
+    ortho_arg arg;
+    memset(&arg, 0, sizeof arg);
+    geo_init(j, &arg.geo);
+    rv_ortho_geo *g = &arg.geo;
+    if (j->subgrid != 3) {
+        if (rv_parallel(j, j->nthreads, voxel_task, &arg) != 0) return -1;
+        size_t v = 0;
+        for (long x = 0; x < j->nx; x++)
+            for (long y = 0; y < j->ny; y++)
+                for (long z = 0; z < j->nz; z++, v++) {
+                    const rv_cell *c = &j->cells[rv_idx(j, x, y, z)];
+                    memcpy(&j->out_c[3 * v], c->c, 3 * sizeof(float));
+                    j->out_t[v] = c->t;
+                }
+        return 0;
+    }
+    g->sa = 3L * g->n[g->a0] + 4;
+    g->sb = 3L * g->n[g->a1] + 4;
+    g->slice[0] = malloc((size_t)g->sa * g->sb * sizeof(rv_cell));
+    g->slice[1] = malloc((size_t)g->sa * g->sb * sizeof(rv_cell));
+    int rc = -1;
+    if (g->slice[0] && g->slice[1]) rc = rv_parallel(j, j->nthreads, subgrid_task, &arg);
+    free(g->slice[0]);
+    free(g->slice[1]);
+    return rc;
+}

@@ -1,0 +1,509 @@
+/* Perspective ray-volume: the paper's octahedral wavefront.  Shell n holds the lattice points at
+ * L1 distance n from e0, the lattice point nearest the eye; each point takes C and t from where
+ * its ray (from the true eye) crossed shell n - 1.  Within one octant the shell is the triangle
+ * s.x = n with s the octant's signs, and its lattice points are the integer (a, b, c) >= 0 with
+ * a + b + c = n, placed at e0 + s * (a, b, c). */
+#include <stdlib.h>
+#include <string.h>
+
+#include "rv_common.h"
+
+typedef struct {
+    long e0[3];
+    double f[3];             /* eye - e0, each in [-0.5, 0.5] */
+    long nmin, nmax;         /* shells that meet the padded box */
+    int sub;                 /* lattice refinement: 1 or 3 */
+} rv_geo;
+
+/* Shells with n <= this are marched exactly: there the eye may lie outside shell n - 1, and the
+ * octant of the crossing point may differ from the voxel's. */
+#define RV_EXACT_SHELLS 3
+#define RV_PREFETCH 6
+
+static void geo_init(rv_job *j, rv_geo *g)
+{
+    double near[3];
+    for (int a = 0; a < 3; a++) {
+        double lo = -1.0, hi = a == 0 ? j->nx : (a == 1 ? j->ny : j->nz);
+        double e = j->eye[a];
+        near[a] = e < lo ? lo - e : (e > hi ? hi - e : 0.0);
+    }
+    j->rad0 = rv_len(j, near);
+    const int n[3] = {j->nx, j->ny, j->nz};
+    g->nmin = 0;
+    g->nmax = 0;
+    for (int a = 0; a < 3; a++) {
+        g->e0[a] = (long)llround(j->eye[a]);
+        g->f[a] = j->eye[a] - (double)g->e0[a];
+        long lo = -1, hi = n[a];
+        long e = g->e0[a];
+        g->nmin += e < lo ? lo - e : (e > hi ? e - hi : 0);
+        long d1 = labs(e - lo), d2 = labs(e - hi);
+        g->nmax += d1 > d2 ? d1 : d2;
+    }
+}
+
+static inline int octant_sign(long d, double f)
+{
+    if (d > 0) return 1;
+    if (d < 0) return -1;
+    return f < 0.0 ? -1 : 1;
+}
+
+static inline float signed_clip(const rv_job *j, double from, double to)
+{
+    return to >= from ? (float)rv_clipped(j, from, to) : -(float)rv_clipped(j, to, from);
+}
+
+typedef struct {
+    float v[4];
+    float phi, psi[3];
+} rv_sample;
+
+/* Fetch lattice point (a, b, c) of the voxel lattice shell with octant signs s, its value moved to
+ * the crossing point's distance from the eye (rp, and rpo = rp - rad0). */
+static inline void fetch_voxel(const rv_job *j, const rv_geo *g, const int s[3], long a, long b, long c,
+                               double rp, float rpo, rv_sample *out)
+{
+    long x = g->e0[0] + s[0] * a, y = g->e0[1] + s[1] * b, z = g->e0[2] + s[2] * c;
+    if (!rv_in_pad(j, x, y, z)) {
+        memset(out, 0, sizeof *out);
+        out->v[3] = 1.0f;
+        return;
+    }
+    size_t i = rv_idx(j, x, y, z);
+    const rv_cell *q = &j->cells[i];
+    if (j->correct) {
+        float delta = j->clipped ? signed_clip(j, rp, j->rad[i] + j->rad0) : j->rad[i] - rpo;
+        rv_shift(q, delta, out->v);
+    } else {
+        out->v[0] = q->c[0];
+        out->v[1] = q->c[1];
+        out->v[2] = q->c[2];
+        out->v[3] = q->t;
+    }
+    out->phi = q->phi;
+    out->psi[0] = q->psi[0];
+    out->psi[1] = q->psi[1];
+    out->psi[2] = q->psi[2];
+}
+
+/* Unfold a formal lattice point of the octant's plane that fell outside the octant (one negative
+ * coordinate) onto the neighbouring octant across that edge; 0 when it cannot (near a vertex). */
+static inline int unfold(long *a, long *b, long *c, int s[3])
+{
+    int neg = (*a < 0) + (*b < 0) + (*c < 0);
+    if (neg == 0) return 1;
+    if (neg > 1) return 0;
+    if (*a < 0) { *b += *a; *c += *a; *a = -*a; s[0] = -s[0]; }
+    else if (*b < 0) { *a += *b; *c += *b; *b = -*b; s[1] = -s[1]; }
+    else { *a += *c; *b += *c; *c = -*c; s[2] = -s[2]; }
+    return *a >= 0 && *b >= 0 && *c >= 0;
+}
+
+/* Linear interpolation in the triangle of the lattice (sum m) that contains (u0, u1). */
+typedef struct {
+    long a[3], b[3];
+    float w[3];
+    int k;
+} rv_tri;
+
+static inline void triangle(double u0, double u1, long m, rv_tri *t)
+{
+    long A = (long)u0, B = (long)u1;    /* u0, u1 >= 0 */
+    float al = (float)(u0 - A), be = (float)(u1 - B);
+    if (A + B >= m) {
+        t->k = 1;
+        t->a[0] = A; t->b[0] = m - A; t->w[0] = 1.0f;
+        return;
+    }
+    t->k = 3;
+    if (al + be <= 1.0f) {
+        t->a[0] = A;     t->b[0] = B;     t->w[0] = 1.0f - al - be;
+        t->a[1] = A + 1; t->b[1] = B;     t->w[1] = al;
+        t->a[2] = A;     t->b[2] = B + 1; t->w[2] = be;
+    } else {
+        t->a[0] = A + 1; t->b[0] = B + 1; t->w[0] = al + be - 1.0f;
+        t->a[1] = A + 1; t->b[1] = B;     t->w[1] = 1.0f - be;
+        t->a[2] = A;     t->b[2] = B + 1; t->w[2] = 1.0f - al;
+    }
+}
+
+/* Barycentric blend written as v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value
+ * exactly (t = 1 stays 1 in empty space). */
+static inline void blend(const rv_tri *t, const rv_sample *s, float val[4], float *phi, float psi[3])
+{
+    if (t->k == 1) {
+        memcpy(val, s[0].v, 4 * sizeof(float));
+        *phi = s[0].phi;
+        memcpy(psi, s[0].psi, 3 * sizeof(float));
+        return;
+    }
+    float w1 = t->w[1], w2 = t->w[2];
+    for (int ch = 0; ch < 4; ch++) val[ch] = s[0].v[ch] + w1 * (s[1].v[ch] - s[0].v[ch]) + w2 * (s[2].v[ch] - s[0].v[ch]);
+    *phi = s[0].phi + w1 * (s[1].phi - s[0].phi) + w2 * (s[2].phi - s[0].phi);
+    for (int ch = 0; ch < 3; ch++)
+        psi[ch] = s[0].psi[ch] + w1 * (s[1].psi[ch] - s[0].psi[ch]) + w2 * (s[2].psi[ch] - s[0].psi[ch]);
+    for (int ch = 0; ch < 4; ch++) if (val[ch] < 0.0f) val[ch] = 0.0f;
+    if (*phi < 0.0f) *phi = 0.0f;
+    for (int ch = 0; ch < 3; ch++) if (psi[ch] < 0.0f) psi[ch] = 0.0f;
+}
+
+static void persp_voxel(rv_job *j, const rv_geo *g, long n, long dx, long dy, long dz)
+{
+    long d[3] = {dx, dy, dz};
+    long x = g->e0[0] + dx, y = g->e0[1] + dy, z = g->e0[2] + dz;
+    size_t oi = rv_idx(j, x, y, z);
+    rv_cell *out = &j->cells[oi];
+    double w[3], p[3], u[3];
+    int s[3];
+    double sf = 0.0;
+    for (int a = 0; a < 3; a++) {
+        w[a] = (double)d[a] - g->f[a];
+        s[a] = octant_sign(d[a], g->f[a]);
+        sf += s[a] * g->f[a];
+    }
+    double rv = rv_len(j, w);
+    j->rad[oi] = (float)(rv - j->rad0);
+    if (n <= RV_EXACT_SHELLS) {
+        double b[3] = {(double)x, (double)y, (double)z};
+        float o[4];
+        rv_march(j, j->eye, b, 1, o);
+        memcpy(out->c, o, 3 * sizeof(float));
+        out->t = o[3];
+        return;
+    }
+    long m = n - 1;
+    double lam = ((double)m - sf) / ((double)n - sf);
+    for (int a = 0; a < 3; a++) {
+        p[a] = g->f[a] + lam * w[a];
+        u[a] = s[a] * p[a];
+        if (u[a] < 0.0) u[a] = 0.0;
+    }
+    if (u[0] + u[1] > (double)m) {
+        double sc = (double)m / (u[0] + u[1]);
+        u[0] *= sc;
+        u[1] *= sc;
+    }
+    double rp = lam * rv;
+    float rpo = (float)(rp - j->rad0);
+
+    rv_tri tri;
+    triangle(u[0], u[1], m, &tri);
+    rv_sample smp[3];
+    float val[4] = {0, 0, 0, 0}, phi = 0.0f, psi[3] = {0, 0, 0};
+    float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
+    for (int q = 0; q < tri.k; q++) {
+        fetch_voxel(j, g, s, tri.a[q], tri.b[q], m - tri.a[q] - tri.b[q], rp, rpo, &smp[q]);
+        for (int ch = 0; ch < 4; ch++) {
+            if (smp[q].v[ch] < lo[ch]) lo[ch] = smp[q].v[ch];
+            if (smp[q].v[ch] > hi[ch]) hi[ch] = smp[q].v[ch];
+        }
+    }
+    blend(&tri, smp, val, &phi, psi);
+
+    if (j->interp == RV_CUBIC && tri.k == 3) {
+        long A = (long)u[0], B = (long)u[1];
+        float wa[4], wb[4];
+        rv_cubic_weights((float)(u[0] - A), wa);
+        rv_cubic_weights((float)(u[1] - B), wb);
+        float cub[4] = {0, 0, 0, 0};
+        int ok = 1;
+        for (int ia = 0; ia < 4 && ok; ia++) {
+            for (int ib = 0; ib < 4; ib++) {
+                long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
+                int ss[3] = {s[0], s[1], s[2]};
+                if (!unfold(&a, &b, &c, ss)) { ok = 0; break; }
+                rv_sample q;
+                fetch_voxel(j, g, ss, a, b, c, rp, rpo, &q);
+                float ww = wa[ia] * wb[ib];
+                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * q.v[ch];
+            }
+        }
+        if (ok) rv_limit(val, cub, lo, hi);
+    }
+
+    float pb = 0.5f * (phi + out->phi);
+    float qb[3];
+    for (int ch = 0; ch < 3; ch++) qb[ch] = 0.5f * (psi[ch] + out->psi[ch]);
+    rv_step(val, pb, qb, (float)rv_clipped(j, rp, rv), out);
+}
+
+typedef struct {
+    rv_geo geo;
+} voxel_arg;
+
+static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    const rv_geo *g = &((voxel_arg *)argp)->geo;
+    const long lo[3] = {-1 - g->e0[0], -1 - g->e0[1], -1 - g->e0[2]};
+    const long hi[3] = {j->nx - g->e0[0], j->ny - g->e0[1], j->nz - g->e0[2]};
+    for (long n = g->nmin; n <= g->nmax; n++) {
+        long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
+        /* Contiguous blocks of rows per thread, of about equal work: interleaved rows would make
+         * every stencil fetch a cache line just written by the other core. */
+        long total = 0;
+        for (long dx = x0; dx <= x1; dx++) total += n - labs(dx) + 1;
+        long t0 = total * tid / nth, t1 = total * (tid + 1) / nth, acc = 0;
+        for (long dx = x0; dx <= x1; dx++) {
+            long before = acc;
+            acc += n - labs(dx) + 1;
+            if (before < t0) continue;
+            if (before >= t1) break;
+            long rem = n - labs(dx);
+            long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
+            for (long dy = y0; dy <= y1; dy++) {
+                long rz = rem - labs(dy);
+                /* Shell order visits a new cache line per voxel, too scattered for the hardware
+                 * prefetcher: ask for the cells a few voxels ahead. */
+                long ay = dy + RV_PREFETCH;
+                if (ay <= y1) {
+                    long pz = rem - labs(ay);
+                    const rv_cell *row = &j->cells[rv_idx(j, g->e0[0] + dx, g->e0[1] + ay, g->e0[2])];
+                    if (pz <= hi[2] && pz >= lo[2]) __builtin_prefetch(row + pz, 1, 3);
+                    if (pz > 0 && -pz >= lo[2]) __builtin_prefetch(row - pz, 1, 3);
+                }
+                if (rz <= hi[2] && rz >= lo[2]) persp_voxel(j, g, n, dx, dy, rz);
+                if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) persp_voxel(j, g, n, dx, dy, -rz);
+            }
+        }
+        rv_barrier_wait(bar);
+    }
+}
+
+static void copy_out(rv_job *j)
+{
+    size_t v = 0;
+    for (long x = 0; x < j->nx; x++)
+        for (long y = 0; y < j->ny; y++) {
+            const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+            for (long z = 0; z < j->nz; z++, v++) {
+                j->out_c[3 * v] = row[z].c[0];
+                j->out_c[3 * v + 1] = row[z].c[1];
+                j->out_c[3 * v + 2] = row[z].c[2];
+                j->out_t[v] = row[z].t;
+            }
+        }
+}
+
+int rv_persp_subgrid(rv_job *j);
+
+int rv_run_persp(rv_job *j)
+{
+    if (j->subgrid == 3) return rv_persp_subgrid(j);
+    voxel_arg arg;
+    geo_init(j, &arg.geo);
+    arg.geo.sub = 1;
+    j->rad = malloc((size_t)j->px * j->py * j->pz * sizeof(float));
+    if (!j->rad) return -1;
+    int rc = rv_parallel(j, j->nthreads, voxel_task, &arg);
+    free(j->rad);
+    j->rad = NULL;
+    if (rc != 0) return -1;
+    copy_out(j);
+    return 0;
+}
+
+/* ---- 3x sub-grid: each shell's triangles carry a lattice three times denser (the paper's
+ * Figs. 7-8), so the crossing points of diagonal rays, at the centroids of the voxel lattice's
+ * triangles, become lattice points.  Sub-grid points sample the medium trilinearly; a shell's
+ * sub-grid lives in one array per octant, two shells at a time. */
+
+#define RV_EXACT_SUBSHELLS 4
+
+typedef struct {
+    long lo[3], hi[3];       /* sub-lattice coordinate ranges inside the padded box */
+    int empty;
+    long wa, wb;             /* array extents along a and b */
+    rv_cell *buf[2];         /* by shell parity */
+} rv_face;
+
+typedef struct {
+    rv_geo geo;
+    rv_face face[8];
+} sub_arg;
+
+static inline int face_index(const int s[3])
+{
+    return (s[0] < 0) | ((s[1] < 0) << 1) | ((s[2] < 0) << 2);
+}
+
+static void face_init(const rv_job *j, const rv_geo *g, int fi, rv_face *fc)
+{
+    const int n[3] = {j->nx, j->ny, j->nz};
+    fc->empty = 0;
+    for (int a = 0; a < 3; a++) {
+        int s = (fi >> a) & 1 ? -1 : 1;
+        long e = g->e0[a];
+        long lo = s > 0 ? 3 * (-1 - e) : 3 * (e - n[a]);
+        long hi = s > 0 ? 3 * (n[a] - e) : 3 * (e + 1);
+        if (lo < 0) lo = 0;
+        fc->lo[a] = lo;
+        fc->hi[a] = hi;
+        if (hi < lo) fc->empty = 1;
+    }
+    fc->wa = fc->empty ? 0 : fc->hi[0] - fc->lo[0] + 1;
+    fc->wb = fc->empty ? 0 : fc->hi[1] - fc->lo[1] + 1;
+}
+
+static inline void fetch_sub(const rv_job *j, const rv_geo *g, const sub_arg *sa, int par, const int s[3], long a,
+                             long b, long c, double rp, rv_sample *out)
+{
+    const rv_face *fc = &sa->face[face_index(s)];
+    if (fc->empty || a < fc->lo[0] || a > fc->hi[0] || b < fc->lo[1] || b > fc->hi[1] || c < fc->lo[2] ||
+        c > fc->hi[2]) {
+        memset(out, 0, sizeof *out);
+        out->v[3] = 1.0f;
+        return;
+    }
+    const rv_cell *q = &fc->buf[par][(a - fc->lo[0]) * fc->wb + (b - fc->lo[1])];
+    if (j->correct) {
+        double w[3] = {s[0] * a / 3.0 - g->f[0], s[1] * b / 3.0 - g->f[1], s[2] * c / 3.0 - g->f[2]};
+        rv_shift(q, signed_clip(j, rp, rv_len(j, w)), out->v);
+    } else {
+        out->v[0] = q->c[0];
+        out->v[1] = q->c[1];
+        out->v[2] = q->c[2];
+        out->v[3] = q->t;
+    }
+    out->phi = q->phi;
+    out->psi[0] = q->psi[0];
+    out->psi[1] = q->psi[1];
+    out->psi[2] = q->psi[2];
+}
+
+static void sub_point(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, const int fs[3], long ua, long ub,
+                      long uc, rv_cell *out)
+{
+    long U[3] = {ua, ub, uc};
+    double d[3], w[3], pos[3];
+    for (int a = 0; a < 3; a++) {
+        d[a] = fs[a] * U[a] / 3.0;
+        w[a] = d[a] - g->f[a];
+        pos[a] = (double)g->e0[a] + d[a];
+    }
+    rv_sample_medium(j, pos, &out->phi, out->psi);
+    if (m <= RV_EXACT_SUBSHELLS) {
+        float o[4];
+        rv_march(j, j->eye, pos, 1, o);
+        memcpy(out->c, o, 3 * sizeof(float));
+        out->t = o[3];
+        return;
+    }
+    int s[3];
+    double sf = 0.0, u[3];
+    for (int a = 0; a < 3; a++) {
+        s[a] = U[a] != 0 ? fs[a] : (g->f[a] < 0.0 ? -1 : 1);
+        sf += s[a] * g->f[a];
+    }
+    long M = 3 * (m - 1);
+    double lam = ((double)(m - 1) - sf) / ((double)m - sf);
+    for (int a = 0; a < 3; a++) {
+        u[a] = 3.0 * s[a] * (g->f[a] + lam * w[a]);
+        if (u[a] < 0.0) u[a] = 0.0;
+    }
+    if (u[0] + u[1] > (double)M) {
+        double sc = (double)M / (u[0] + u[1]);
+        u[0] *= sc;
+        u[1] *= sc;
+    }
+    double rv = rv_len(j, w), rp = lam * rv;
+    int par = (int)((m - 1) & 1);
+
+    rv_tri tri;
+    triangle(u[0], u[1], M, &tri);
+    rv_sample smp;
+    float val[4] = {0, 0, 0, 0}, phi = 0.0f, psi[3] = {0, 0, 0};
+    float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
+    rv_sample sm3[3];
+    for (int q = 0; q < tri.k; q++) {
+        fetch_sub(j, g, sa, par, s, tri.a[q], tri.b[q], M - tri.a[q] - tri.b[q], rp, &sm3[q]);
+        for (int ch = 0; ch < 4; ch++) {
+            if (sm3[q].v[ch] < lo[ch]) lo[ch] = sm3[q].v[ch];
+            if (sm3[q].v[ch] > hi[ch]) hi[ch] = sm3[q].v[ch];
+        }
+    }
+    blend(&tri, sm3, val, &phi, psi);
+    if (j->interp == RV_CUBIC && tri.k == 3) {
+        long A = (long)u[0], B = (long)u[1];
+        float wa[4], wb[4], cub[4] = {0, 0, 0, 0};
+        rv_cubic_weights((float)(u[0] - A), wa);
+        rv_cubic_weights((float)(u[1] - B), wb);
+        int ok = 1;
+        for (int ia = 0; ia < 4 && ok; ia++)
+            for (int ib = 0; ib < 4; ib++) {
+                long a = A - 1 + ia, b = B - 1 + ib, c = M - a - b;
+                int ss[3] = {s[0], s[1], s[2]};
+                if (!unfold(&a, &b, &c, ss)) { ok = 0; break; }
+                fetch_sub(j, g, sa, par, ss, a, b, c, rp, &smp);
+                float ww = wa[ia] * wb[ib];
+                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * smp.v[ch];
+            }
+        if (ok) rv_limit(val, cub, lo, hi);
+    }
+    float qb[3];
+    for (int ch = 0; ch < 3; ch++) qb[ch] = 0.5f * (psi[ch] + out->psi[ch]);
+    rv_step(val, 0.5f * (phi + out->phi), qb, (float)rv_clipped(j, rp, rv), out);
+}
+
+static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    sub_arg *sa = argp;
+    const rv_geo *g = &sa->geo;
+    for (long m = g->nmin; m <= g->nmax; m++) {
+        long M = 3 * m, row = 0;
+        int par = (int)(m & 1);
+        for (int fi = 0; fi < 8; fi++) {
+            rv_face *fc = &sa->face[fi];
+            if (fc->empty) continue;
+            int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
+            long a1 = fc->hi[0] < M ? fc->hi[0] : M;
+            for (long a = fc->lo[0]; a <= a1; a++, row++) {
+                if (row % nth != tid) continue;
+                long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
+                /* c = M - a - b must lie in [lo2, hi2] */
+                if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
+                if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
+                rv_cell *row_cells = &fc->buf[par][(a - fc->lo[0]) * fc->wb];
+                for (long b = b0; b <= b1; b++) {
+                    long c = M - a - b;
+                    rv_cell *out = &row_cells[b - fc->lo[1]];
+                    sub_point(j, g, sa, m, fs, a, b, c, out);
+                    if (a % 3 || b % 3 || c % 3) continue;
+                    /* a voxel: written once, from the octant that owns it (+ on zero axes) */
+                    if ((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0)) continue;
+                    long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
+                    if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) continue;
+                    size_t v = ((size_t)x * j->ny + y) * j->nz + z;
+                    memcpy(&j->out_c[3 * v], out->c, 3 * sizeof(float));
+                    j->out_t[v] = out->t;
+                }
+            }
+        }
+        rv_barrier_wait(bar);
+    }
+}
+
+int rv_persp_subgrid(rv_job *j)
+{
+    sub_arg sa;
+    memset(&sa, 0, sizeof sa);
+    geo_init(j, &sa.geo);
+    sa.geo.sub = 3;
+    int rc = 0;
+    for (int fi = 0; fi < 8 && rc == 0; fi++) {
+        face_init(j, &sa.geo, fi, &sa.face[fi]);
+        rv_face *fc = &sa.face[fi];
+        if (fc->empty) continue;
+        for (int p = 0; p < 2; p++) {
+            fc->buf[p] = malloc((size_t)fc->wa * fc->wb * sizeof(rv_cell));
+            if (!fc->buf[p]) rc = -1;
+        }
+    }
+    if (rc == 0) rc = rv_parallel(j, j->nthreads, sub_task, &sa);
+    for (int fi = 0; fi < 8; fi++) {
+        free(sa.face[fi].buf[0]);
+        free(sa.face[fi].buf[1]);
+    }
+    return rc;
+}
