@@ -2,12 +2,15 @@
  * Between two crossings of integer planes the trilinear medium is a cubic polynomial along the
  * ray, so four samples give it exactly; its optical depth is then integrated in closed form and
  * the emission integral by Gauss-Legendre on pieces of at most 0.5 optical depth. */
+#include <string.h>
+
 #include "rv_common.h"
 
-void rv_sample_medium(const rv_job *j, const double x[3], float *phi, float psi[3])
+/* Trilinear medium in double: the exact march fits cubics through these samples, and float
+ * rounding (1e-7 of a 1e30 density) would leave spurious low-order terms. */
+static void sample_medium_d(const rv_job *j, const double x[3], double out[4])
 {
-    *phi = 0.0f;
-    psi[0] = psi[1] = psi[2] = 0.0f;
+    out[0] = out[1] = out[2] = out[3] = 0.0;
     const int n[3] = {j->nx, j->ny, j->nz};
     long i0[3];
     double f[3];
@@ -17,19 +20,24 @@ void rv_sample_medium(const rv_job *j, const double x[3], float *phi, float psi[
         i0[a] = (long)fl;
         f[a] = x[a] - fl;
     }
-    double acc[4] = {0, 0, 0, 0};
     for (int c = 0; c < 8; c++) {
         int dx = c >> 2, dy = (c >> 1) & 1, dz = c & 1;
         double w = (dx ? f[0] : 1.0 - f[0]) * (dy ? f[1] : 1.0 - f[1]) * (dz ? f[2] : 1.0 - f[2]);
         if (w == 0.0) continue;
         const rv_cell *q = &j->cells[rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2] + dz)];
-        acc[0] += w * q->phi;
-        acc[1] += w * q->psi[0];
-        acc[2] += w * q->psi[1];
-        acc[3] += w * q->psi[2];
+        out[0] += w * q->phi;
+        out[1] += w * q->psi[0];
+        out[2] += w * q->psi[1];
+        out[3] += w * q->psi[2];
     }
-    *phi = (float)acc[0];
-    for (int ch = 0; ch < 3; ch++) psi[ch] = (float)acc[ch + 1];
+}
+
+void rv_sample_medium(const rv_job *j, const double x[3], float *phi, float psi[3])
+{
+    double m[4];
+    sample_medium_d(j, x, m);
+    *phi = (float)m[0];
+    for (int ch = 0; ch < 3; ch++) psi[ch] = (float)m[ch + 1];
 }
 
 static const double GL_X[5] = {0.04691007703066800, 0.23076534494715845, 0.5,
@@ -64,23 +72,63 @@ static void piece(double h, const double cp[4], const double cq[3][4], double *t
     if (total < 0.0) total = 0.0;
     double t0 = exp(-*tau);
     double lo = 0.0, ilo = 0.0;
+    if (t0 == 0.0) {
+        *tau += total;
+        return;
+    }
     const double cap = 60.0;   /* beyond this optical depth the remaining emission is below 1e-26 */
     while (lo < 1.0) {
         double hi = 1.0, ihi = total;
         if (total - ilo > 0.5) {
+            /* geometric bisection on the distance from lo: dense media reach depth 0.5 within
+             * 1e-30 of the piece's start, far below what halving [lo, 1] resolves */
             double target = ilo + 0.5;
-            double a = lo, b = 1.0;
-            for (int it = 0; it < 60; it++) {
-                double m = 0.5 * (a + b);
-                if (h * poly_int(cp, m) < target) a = m; else b = m;
+            double a = (1.0 - lo) * 1e-280, b = 1.0 - lo;
+            if (h * poly_int(cp, lo + a) >= target) {
+                /* opaque within float's resolution: the rest is local equilibrium psi / phi */
+                double ph = poly(cp, lo);
+                if (ph > 0.0) {
+                    double e = exp(-ilo);
+                    for (int ch = 0; ch < 3; ch++) {
+                        double q = poly(cq[ch], lo);
+                        if (q > 0.0) col[ch] += t0 * e * q / ph;
+                    }
+                }
+                break;
             }
-            hi = b;
+            for (int it = 0; it < 100; it++) {
+                double m = sqrt(a * b);
+                if (h * poly_int(cp, lo + m) < target) a = m; else b = m;
+                if (b < a * (1.0 + 1e-12)) break;
+            }
+            hi = lo + b;
             ihi = h * poly_int(cp, hi);
         }
         double w = hi - lo;
+        if (total > 50.0) {
+            /* opaque piece: integrate in optical depth, C += (psi / phi) d(1 - e^-I); the ratio
+             * stays well defined where both fall to rounding level at a ramp's foot */
+            double wt = exp(-ilo) - exp(-ihi), ratio[3] = {0, 0, 0};
+            int nr = 0;
+            for (int k = 0; k < 2; k++) {
+                double sm = k ? hi : lo + 0.5 * w, ph = poly(cp, sm);
+                if (!(ph > 0.0)) continue;
+                nr++;
+                for (int ch = 0; ch < 3; ch++) {
+                    double q = poly(cq[ch], sm);
+                    if (q > 0.0) ratio[ch] += q / ph;
+                }
+            }
+            for (int ch = 0; ch < 3 && nr; ch++) col[ch] += t0 * wt * ratio[ch] / nr;
+            lo = hi;
+            ilo = ihi;
+            if (ilo > cap) break;
+            continue;
+        }
         for (int g = 0; g < 5; g++) {
             double s = lo + w * GL_X[g];
-            double e = exp(-(h * poly_int(cp, s)));
+            double is = h * poly_int(cp, s);
+            double e = exp(-(is > 0.0 ? is : 0.0));
             for (int ch = 0; ch < 3; ch++) {
                 double q = poly(cq[ch], s);
                 if (q > 0.0) col[ch] += t0 * h * w * GL_W[g] * q * e;
@@ -128,38 +176,30 @@ void rv_march(const rv_job *j, const double a[3], const double b[3], int clip, f
         while (next[ax] <= lo) next[ax] += step[ax];
     }
     double l0 = lo;
-    float phi0;
-    float psi0[3];
-    double x[3];
+    double m0[4], x[3];
     for (int ax = 0; ax < 3; ax++) x[ax] = a[ax] + l0 * d[ax];
-    rv_sample_medium(j, x, &phi0, psi0);
+    sample_medium_d(j, x, m0);
     while (l0 < hi) {
         double l1 = hi;
         for (int ax = 0; ax < 3; ax++) if (next[ax] < l1) l1 = next[ax];
         for (int ax = 0; ax < 3; ax++) if (next[ax] <= l1) next[ax] += step[ax];
         if (l1 - l0 > 1e-12) {
-            double yp[4], yq[3][4];
-            yp[0] = phi0;
-            for (int ch = 0; ch < 3; ch++) yq[ch][0] = psi0[ch];
+            double y[4][4];   /* [channel: phi, psi0..2][sample] */
+            for (int ch = 0; ch < 4; ch++) y[ch][0] = m0[ch];
             for (int s = 1; s <= 3; s++) {
-                double ls = l0 + (l1 - l0) * s / 3.0;
+                double ls = l0 + (l1 - l0) * s / 3.0, ms[4];
                 for (int ax = 0; ax < 3; ax++) x[ax] = a[ax] + ls * d[ax];
-                float ph, ps[3];
-                rv_sample_medium(j, x, &ph, ps);
-                yp[s] = ph;
-                for (int ch = 0; ch < 3; ch++) yq[ch][s] = ps[ch];
-                if (s == 3) { phi0 = ph; for (int ch = 0; ch < 3; ch++) psi0[ch] = ps[ch]; }
+                sample_medium_d(j, x, ms);
+                for (int ch = 0; ch < 4; ch++) y[ch][s] = ms[ch];
+                if (s == 3) memcpy(m0, ms, sizeof ms);
             }
             double cp[4], cq[3][4];
-            cubic_fit(yp, cp);
-            for (int ch = 0; ch < 3; ch++) cubic_fit(yq[ch], cq[ch]);
+            cubic_fit(y[0], cp);
+            for (int ch = 0; ch < 3; ch++) cubic_fit(y[ch + 1], cq[ch]);
             piece((l1 - l0) * len, cp, cq, &tau, col);
         }
         l0 = l1;
-        if (tau > 80.0 && col[0] + col[1] + col[2] >= 0.0) {
-            /* Nothing beyond can show through; keep C, t is zero to float precision. */
-            break;
-        }
+        if (tau > 120.0) break;   /* nothing beyond shows through, even at float's range */
     }
     for (int ch = 0; ch < 3; ch++) out[ch] = col[ch] < (double)FLT_MAX ? (float)col[ch] : FLT_MAX;
     out[3] = (float)exp(-tau);

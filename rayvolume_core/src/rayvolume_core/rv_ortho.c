@@ -100,12 +100,15 @@ static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *p
         for (int ib = 0; ib < 4; ib++) {
             float w = cw[0][ia] * cw[1][ib];
             const rv_cell *c = lattice(j, g, prev, A - 1 + ia, B - 1 + ib, kk);
+            /* relative to the bilinear value: values close together lose less to rounding */
             if (c) {
-                cub[0] += w * c->c[0]; cub[1] += w * c->c[1]; cub[2] += w * c->c[2]; cub[3] += w * c->t;
+                cub[0] += w * (c->c[0] - val[0]); cub[1] += w * (c->c[1] - val[1]);
+                cub[2] += w * (c->c[2] - val[2]); cub[3] += w * (c->t - val[3]);
             } else {
-                cub[3] += w;
+                cub[0] -= w * val[0]; cub[1] -= w * val[1]; cub[2] -= w * val[2]; cub[3] += w * (1.0f - val[3]);
             }
         }
+    for (int ch = 0; ch < 4; ch++) cub[ch] += val[ch];
     rv_limit(val, cub, lo, hi);
 }
 

@@ -217,10 +217,13 @@ static void persp_voxel(rv_job *j, const rv_geo *g, long n, long dx, long dy, lo
                 rv_sample q;
                 fetch_voxel(j, g, ss, a, b, c, rp, rpo, &q);
                 float ww = wa[ia] * wb[ib];
-                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * q.v[ch];
+                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * (q.v[ch] - val[ch]);
             }
         }
-        if (ok) rv_limit(val, cub, lo, hi);
+        if (ok) {
+            for (int ch = 0; ch < 4; ch++) cub[ch] += val[ch];   /* sums were taken relative to val */
+            rv_limit(val, cub, lo, hi);
+        }
     }
 
     float pb = 0.5f * (phi + out->phi);
@@ -437,9 +440,12 @@ static void sub_point(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, con
                 if (!unfold(&a, &b, &c, ss)) { ok = 0; break; }
                 fetch_sub(j, g, sa, par, ss, a, b, c, rp, &smp);
                 float ww = wa[ia] * wb[ib];
-                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * smp.v[ch];
+                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * (smp.v[ch] - val[ch]);
             }
-        if (ok) rv_limit(val, cub, lo, hi);
+        if (ok) {
+            for (int ch = 0; ch < 4; ch++) cub[ch] += val[ch];   /* sums were taken relative to val */
+            rv_limit(val, cub, lo, hi);
+        }
     }
     float qb[3];
     for (int ch = 0; ch < 3; ch++) qb[ch] = 0.5f * (psi[ch] + out->psi[ch]);

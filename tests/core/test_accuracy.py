@@ -1,0 +1,93 @@
+"""Every method against the long-characteristics reference.
+
+The bounds are the errors measured on these volumes (see the table printed by
+``python -m rayvolume_core.bench``) with a 1.5x margin: relative RMSE of C, max |t - t_exact|.
+"""
+import numpy as np
+import pytest
+
+import rayvolume_core as rc
+from conftest import METHODS, rel_rmse, sharp_volume, smooth_volume
+
+N = (24, 22, 20)
+ROTATED = np.array([[0.8, -0.3, 0.1], [0.35, 0.9, 0.0], [0.05, 0.1, 1.2]])
+MATRICES = {"identity": None, "anisotropic": np.diag([0.5, 1.0, 2.0]), "rotated": ROTATED}
+INSIDE = {"inside": (10.3, 11.6, 9.2), "on_voxel": (12.0, 10.0, 9.0), "on_face": (11.5, 10.5, 9.5)}
+OUTSIDE = {"side": (-8.0, 10.3, 9.7), "edge": (-9.0, -7.0, 9.4), "corner": (-20.0, -17.0, -25.0),
+           "far": (1e6, -7e5, 3e5)}
+DIRECTIONS = {"ortho_x": (1, 0.3, 0.2), "ortho_y": (-0.4, 1, 0.7), "ortho_z": (0.2, -0.1, -1)}
+
+# (C relative RMSE, max t error) per method: linear, cubic, subgrid-linear, subgrid-cubic
+BOUNDS = {
+    ("smooth", "inside"): [(2.3e-2, 6.6e-2), (1.4e-2, 5.4e-2), (2.7e-3, 1.2e-2), (1.2e-3, 1.1e-2)],
+    ("smooth", "outside"): [(0.18, 0.35), (0.093, 0.095), (0.04, 0.05), (6.5e-3, 1.1e-2)],
+    ("smooth", "ortho"): [(0.09, 0.17), (0.09, 0.056), (0.029, 0.039), (8.1e-3, 0.02)],
+    ("sharp", "inside"): [(0.23, 0.1), (0.17, 0.063), (0.027, 0.017), (0.013, 0.018)],
+    ("sharp", "outside"): [(0.74, 0.54), (0.57, 0.6), (0.23, 0.27), (0.13, 0.11)],
+    ("sharp", "ortho"): [(0.47, 0.66), (0.39, 0.63), (0.14, 0.27), (0.11, 0.23)],
+}
+VOLUMES = {"smooth": smooth_volume(N), "sharp": sharp_volume(N)}
+
+
+def cases():
+    for vol in VOLUMES:
+        for mname in MATRICES:
+            for group, views in (("inside", INSIDE), ("outside", OUTSIDE), ("ortho", DIRECTIONS)):
+                for vname, view in views.items():
+                    if mname != "identity" and vname in ("on_voxel", "on_face", "edge"):
+                        continue
+                    yield pytest.param(vol, mname, group, view, id=f"{vol}-{mname}-{vname}")
+
+
+def errors(vol, mname, group, view):
+    ext, emi = VOLUMES[vol]
+    key = "direction" if group == "ortho" else "eye"
+    kw = {key: view, "index_to_world": MATRICES[mname]}
+    ce, te = rc.build_exact(ext, emi, **kw)
+    out = []
+    for interp, sub in METHODS:
+        c, t = rc.build(ext, emi, interpolation=interp, subgrid=sub, **kw)
+        out.append((rel_rmse(c, ce), float(np.abs(t - te).max())))
+    return out
+
+
+@pytest.mark.parametrize("vol, mname, group, view", list(cases()))
+def test_every_method_within_its_measured_bound(vol, mname, group, view):
+    errs = errors(vol, mname, group, view)
+    for (interp, sub), (ec, et), (bc, bt) in zip(METHODS, errs, BOUNDS[(vol, group)]):
+        assert ec <= bc, f"{interp} subgrid={sub}: C rel RMSE {ec:.3g} > {bc}"
+        assert et <= bt, f"{interp} subgrid={sub}: t max error {et:.3g} > {bt}"
+    # the more expensive the method, the closer: sub-grid + cubic is the closest of all
+    ec = [e[0] for e in errs]
+    assert ec[3] <= min(ec) + 1e-7
+
+
+@pytest.mark.parametrize("vol", list(VOLUMES))
+@pytest.mark.parametrize("view", [("eye", (-20.0, -17.0, -25.0)), ("eye", (-9.0, -7.0, 9.4)),
+                                  ("eye", (40.0, -15.0, 35.0)), ("direction", (-0.4, 1, 0.7))])
+def test_subgrid_cures_light_diffusion_on_oblique_views(vol, view):
+    """The paper's claim: the 3x sub-grid brings oblique views at least 3x closer to the truth."""
+    ext, emi = VOLUMES[vol]
+    ce, _ = rc.build_exact(ext, emi, **{view[0]: view[1]})
+    err = {}
+    for interp, sub in METHODS:
+        c, _ = rc.build(ext, emi, interpolation=interp, subgrid=sub, **{view[0]: view[1]})
+        err[(interp, sub)] = rel_rmse(c, ce)
+    assert err[("linear", 3)] * 3 <= err[("linear", 1)], err
+    assert err[("cubic", 3)] * 3 <= err[("linear", 1)], err
+    assert err[("cubic", 3)] == min(err.values()), err
+
+
+def test_clip_start_and_end_match_the_reference():
+    ext, emi = VOLUMES["smooth"]
+    eye = (10.3, 11.6, 9.2)
+    ce, te = rc.build_exact(ext, emi, eye=eye, clip_start=3.0, clip_end=9.0)
+    c0, _ = rc.build_exact(ext, emi, eye=eye)
+    assert rel_rmse(ce, c0) > 0.1      # the clip range really changes the result
+    for interp, sub in METHODS:
+        c, t = rc.build(ext, emi, eye=eye, clip_start=3.0, clip_end=9.0, interpolation=interp, subgrid=sub)
+        assert rel_rmse(c, ce) < 0.03
+        assert np.abs(t - te).max() < 0.12
+    idx = np.indices(ext.shape).transpose(1, 2, 3, 0)
+    near = np.linalg.norm(idx - np.array(eye), axis=-1) <= 3.0
+    assert np.all(te[near] == 1.0) and np.all(ce[near] == 0.0)

@@ -1,0 +1,112 @@
+"""Invariants and analytic solutions that every method must reproduce."""
+import numpy as np
+import pytest
+
+import rayvolume_core as rc
+from conftest import METHODS, smooth_volume
+
+ANISO = np.diag([0.5, 1.0, 2.0])
+SHEAR = np.array([[1.0, 0.2, 0.0], [0.0, 0.8, 0.3], [0.1, 0.0, 1.1]])
+
+
+def distances(shape, eye, m=None):
+    idx = np.indices(shape).transpose(1, 2, 3, 0).astype(np.float64) - np.asarray(eye)
+    if m is not None:
+        idx = idx @ np.asarray(m).T
+    return np.linalg.norm(idx, axis=-1)
+
+
+@pytest.mark.parametrize("interp, sub", METHODS)
+@pytest.mark.parametrize("view", [("eye", (10.3, 11.6, 9.2)), ("eye", (-15.0, 30.0, 4.0)), ("direction", (0.3, -1.0, 0.4))])
+def test_emission_proportional_to_extinction_gives_c_equal_s_one_minus_t(interp, sub, view):
+    ext, _ = smooth_volume()
+    s = np.array([2.0, 0.5, 0.125], np.float32)
+    emi = np.ascontiguousarray(ext[..., None] * s)
+    c, t = rc.build(ext, emi, interpolation=interp, subgrid=sub, **{view[0]: view[1]})
+    np.testing.assert_allclose(c, s * (1.0 - t[..., None]), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("interp, sub", METHODS)
+@pytest.mark.parametrize("m", [None, ANISO, SHEAR], ids=["identity", "anisotropic", "sheared"])
+def test_homogeneous_medium_matches_exp_minus_sigma_l_with_eye_inside(interp, sub, m):
+    shape, sigma, eye = (20, 18, 22), 0.15, (9.3, 8.6, 11.2)
+    ext = np.full(shape, sigma, np.float32)
+    emi = np.zeros(shape + (3,), np.float32)
+    _, t = rc.build(ext, emi, eye=eye, index_to_world=m, interpolation=interp, subgrid=sub)
+    expected = np.exp(-sigma * distances(shape, eye, m))
+    assert np.abs(t - expected).max() < 1e-3
+
+
+@pytest.mark.parametrize("sub", [1, 3])
+def test_paper_scheme_without_radial_correction_overcounts_depth(sub):
+    """The uncorrected scheme (kept for the benchmark) is the one that misses exp(-sigma L)."""
+    shape, sigma, eye = (20, 18, 22), 0.15, (9.3, 8.6, 11.2)
+    ext = np.full(shape, sigma, np.float32)
+    emi = np.zeros(shape + (3,), np.float32)
+    _, t = rc.build(ext, emi, eye=eye, correction=False, subgrid=sub)
+    expected = np.exp(-sigma * distances(shape, eye))
+    assert (expected - t).max() > 2e-3          # too dark: depth over-counted
+    assert (t - expected).max() < 1e-4          # never too bright
+
+
+@pytest.mark.parametrize("interp, sub", METHODS + [("exact", 0)])
+def test_zero_extinction_with_eye_inside_gives_t_one_and_c_emission_times_length(interp, sub):
+    shape, eye = (10, 12, 9), (4.2, 5.9, 3.3)
+    ext = np.zeros(shape, np.float32)
+    emi = np.zeros(shape + (3,), np.float32)
+    emi[...] = (0.5, 1.0, 2.0)
+    if interp == "exact":
+        c, t = rc.build_exact(ext, emi, eye=eye)
+    else:
+        c, t = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid=sub)
+    assert np.all(t == 1.0)
+    length = distances(shape, eye)
+    np.testing.assert_allclose(c, length[..., None] * [0.5, 1.0, 2.0], rtol=2e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("interp, sub, bound", [("linear", 1, 0.15), ("cubic", 1, 0.125), ("linear", 3, 0.021),
+                                                ("cubic", 3, 0.016)])
+def test_zero_extinction_with_eye_outside_emits_along_the_path_inside_the_grid(interp, sub, bound):
+    """Path lengths through the box have ridges where the entry face changes: the hardest case
+    for interpolation, so the bound is per method (measured x1.5)."""
+    shape, eye = (10, 12, 9), (-30.0, 2.0, 50.0)
+    ext = np.zeros(shape, np.float32)
+    emi = np.zeros(shape + (3,), np.float32)
+    emi[...] = (0.5, 1.0, 2.0)
+    c, t = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid=sub)
+    ce, te = rc.build_exact(ext, emi, eye=eye)
+    assert np.all(t == 1.0) and np.all(te == 1.0)
+    err = np.sqrt(((c - ce) ** 2).mean()) / np.sqrt((ce**2).mean())
+    assert err < bound
+
+
+def test_exact_reference_matches_analytic_ramp():
+    """Along an axis the trilinear medium of a linear ramp is linear: tau has a closed form."""
+    shape = (30, 3, 3)
+    x = np.arange(30, dtype=np.float64)
+    ext = np.broadcast_to((0.01 + 0.02 * x)[:, None, None], shape).astype(np.float32)
+    emi = np.zeros(shape + (3,), np.float32)
+    _, t = rc.build_exact(ext, emi, eye=(0.0, 1.0, 1.0))
+    tau = 0.01 * x + 0.01 * x**2
+    np.testing.assert_allclose(t[:, 1, 1], np.exp(-tau), rtol=2e-6)
+
+
+def test_exact_reference_of_emitting_homogeneous_box():
+    """Homogeneous emitting medium: C = psi/sigma (1 - exp(-sigma L))."""
+    shape, sigma = (16, 16, 16), 0.4
+    ext = np.full(shape, sigma, np.float32)
+    emi = np.full(shape + (3,), 0.8, np.float32)
+    eye = (7.3, 8.1, 7.7)
+    c, t = rc.build_exact(ext, emi, eye=eye)
+    length = distances(shape, eye)
+    np.testing.assert_allclose(t, np.exp(-sigma * length), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(c[..., 0], 2.0 * (1 - np.exp(-sigma * length)), rtol=1e-5, atol=1e-6)
+
+
+def test_results_do_not_depend_on_thread_count():
+    ext, emi = smooth_volume()
+    for interp, sub in METHODS:
+        a = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=1)
+        b = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=3)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
