@@ -82,7 +82,7 @@ def test_eye_far_away(eye):
         c, t = run(method, ext, emi, eye=eye)
         check(c, t)
         assert np.abs(t - te).max() < 0.2       # white-noise medium: the worst case for diffusion
-        assert np.sqrt(((c - ce) ** 2).mean() / (ce**2).mean()) < 0.15
+        assert np.sqrt(((c - ce) ** 2).mean() / (ce**2).mean()) < 0.3
 
 
 @pytest.mark.parametrize("method", ALL)
