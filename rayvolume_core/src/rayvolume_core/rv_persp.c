@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "rv_batch.h"
 #include "rv_common.h"
 
 typedef struct {
@@ -232,6 +233,79 @@ static void persp_voxel(rv_job *j, const rv_geo *g, long n, long dx, long dy, lo
     rv_step(val, pb, qb, (float)rv_clipped(j, rp, rv), out);
 }
 
+
+static inline long cell_or_none(const rv_job *j, const rv_geo *g, const int s[3], long a, long b, long c)
+{
+    long x = g->e0[0] + s[0] * a, y = g->e0[1] + s[1] * b, z = g->e0[2] + s[2] * c;
+    return rv_in_pad(j, x, y, z) ? (long)rv_idx(j, x, y, z) : -1;
+}
+
+/* Scalar half of the batched update: geometry and stencil of one voxel of shell n > 3. */
+static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long dz, rv_batch *bt)
+{
+    long d[3] = {dx, dy, dz};
+    int i = bt->cnt++;
+    size_t oi = rv_idx(j, g->e0[0] + dx, g->e0[1] + dy, g->e0[2] + dz);
+    bt->own[i] = oi;
+    double w[3], u[3];
+    int s[3];
+    double sf = 0.0;
+    for (int a = 0; a < 3; a++) {
+        w[a] = (double)d[a] - g->f[a];
+        s[a] = octant_sign(d[a], g->f[a]);
+        sf += s[a] * g->f[a];
+    }
+    double rv = rv_len(j, w);
+    j->rad[oi] = (float)(rv - j->rad0);
+    long m = n - 1;
+    double lam = ((double)m - sf) / ((double)n - sf);
+    for (int a = 0; a < 3; a++) {
+        u[a] = s[a] * (g->f[a] + lam * w[a]);
+        if (u[a] < 0.0) u[a] = 0.0;
+    }
+    if (u[0] + u[1] > (double)m) {
+        double sc = (double)m / (u[0] + u[1]);
+        u[0] *= sc;
+        u[1] *= sc;
+    }
+    double rp = lam * rv;
+    bt->rp[i] = rp;
+    bt->rpo[i] = (float)(rp - j->rad0);
+    bt->dstep[i] = j->clipped ? (float)rv_clipped(j, rp, rv) : (float)(rv - rp);
+    rv_tri tri;
+    triangle(u[0], u[1], m, &tri);
+    if (tri.k == 1) {
+        long q = cell_or_none(j, g, s, tri.a[0], tri.b[0], m - tri.a[0] - tri.b[0]);
+        bt->q[0][i] = bt->q[1][i] = bt->q[2][i] = q;
+        bt->w[1][i] = bt->w[2][i] = 0.0f;
+    } else {
+        for (int k = 0; k < 3; k++) bt->q[k][i] = cell_or_none(j, g, s, tri.a[k], tri.b[k], m - tri.a[k] - tri.b[k]);
+        bt->w[1][i] = tri.w[1];
+        bt->w[2][i] = tri.w[2];
+    }
+    if (bt->nq <= 3) return;
+    long A = (long)u[0], B = (long)u[1];
+    float wa[4], wb[4];
+    rv_cubic_weights((float)(u[0] - A), wa);
+    rv_cubic_weights((float)(u[1] - B), wb);
+    int ok = tri.k == 3;
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            int k = 3 + 4 * ia + ib;
+            long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
+            int ss[3] = {s[0], s[1], s[2]};
+            if (ok && unfold(&a, &b, &c, ss)) {
+                bt->q[k][i] = cell_or_none(j, g, ss, a, b, c);
+                bt->w[k][i] = wa[ia] * wb[ib];
+            } else {
+                ok = 0;
+                bt->q[k][i] = -1;
+                bt->w[k][i] = 0.0f;
+            }
+        }
+    bt->cubic[i] = (unsigned char)ok;
+}
+
 typedef struct {
     rv_geo geo;
 } voxel_arg;
@@ -241,6 +315,9 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     const rv_geo *g = &((voxel_arg *)argp)->geo;
     const long lo[3] = {-1 - g->e0[0], -1 - g->e0[1], -1 - g->e0[2]};
     const long hi[3] = {j->nx - g->e0[0], j->ny - g->e0[1], j->nz - g->e0[2]};
+    rv_batch batch, *bt = &batch;
+    bt->cnt = 0;
+    bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     for (long n = g->nmin; n <= g->nmax; n++) {
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
         /* Contiguous blocks of rows per thread, of about equal work: interleaved rows would make
@@ -266,10 +343,27 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                     if (pz <= hi[2] && pz >= lo[2]) __builtin_prefetch(row + pz, 1, 3);
                     if (pz > 0 && -pz >= lo[2]) __builtin_prefetch(row - pz, 1, 3);
                 }
-                if (rz <= hi[2] && rz >= lo[2]) persp_voxel(j, g, n, dx, dy, rz);
-                if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) persp_voxel(j, g, n, dx, dy, -rz);
+                if (n <= RV_EXACT_SHELLS) {
+                    if (rz <= hi[2] && rz >= lo[2]) persp_voxel(j, g, n, dx, dy, rz);
+                    if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) persp_voxel(j, g, n, dx, dy, -rz);
+                    continue;
+                }
+                if (rz <= hi[2] && rz >= lo[2]) {
+                    batch_add(j, g, n, dx, dy, rz, bt);
+                    if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                }
+                if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) {
+                    batch_add(j, g, n, dx, dy, -rz, bt);
+                    if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                }
             }
+            /* batches never span rows: their make-up, and so the result, is the same for any
+             * number of threads */
+            rv_batch_run(j, bt);
+            bt->cnt = 0;
         }
+        rv_batch_run(j, bt);
+        bt->cnt = 0;
         rv_barrier_wait(bar);
     }
 }
