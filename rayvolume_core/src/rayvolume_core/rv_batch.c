@@ -17,15 +17,14 @@ static void gather_shifted(const rv_job *j, const rv_batch *b, int k, rv_soa4 *v
     const int n = b->cnt;
     float delta[RV_BATCH];
     for (int i = 0; i < n; i++) {
-        long qi = b->q[k][i];
-        if (qi < 0) {
+        const rv_cell *c = b->q[k][i];
+        if (!c) {
             v->c0[i] = v->c1[i] = v->c2[i] = 0.0f;
             v->t[i] = 1.0f;
             m->phi[i] = m->p0[i] = m->p1[i] = m->p2[i] = 0.0f;
             delta[i] = 0.0f;
             continue;
         }
-        const rv_cell *c = &j->cells[qi];
         v->c0[i] = c->c[0];
         v->c1[i] = c->c[1];
         v->c2[i] = c->c[2];
@@ -36,10 +35,10 @@ static void gather_shifted(const rv_job *j, const rv_batch *b, int k, rv_soa4 *v
         m->p2[i] = c->psi[2];
         if (!j->correct) delta[i] = 0.0f;
         else if (j->clipped) {
-            double rq = j->rad[qi] + j->rad0, rp = b->rp[i];
+            double rq = *b->qr[k][i] + j->rad0, rp = b->rp[i];
             delta[i] = rq >= rp ? (float)rv_clipped(j, rp, rq) : -(float)rv_clipped(j, rq, rp);
         } else {
-            delta[i] = j->rad[qi] - b->rpo[i];
+            delta[i] = *b->qr[k][i] - b->rpo[i];
         }
     }
     if (!j->correct) return;
@@ -160,7 +159,7 @@ void rv_batch_run(rv_job *j, rv_batch *b)
     /* step from the crossing point to the voxel, trapezoid medium */
     rv_soa_med own;
     for (int i = 0; i < n; i++) {
-        const rv_cell *c = &j->cells[b->own[i]];
+        const rv_cell *c = b->own[i];
         own.phi[i] = c->phi;
         own.p0[i] = c->psi[0];
         own.p1[i] = c->psi[1];
@@ -207,10 +206,15 @@ void rv_batch_run(rv_job *j, rv_batch *b)
         res.t[i] = lin.t[i] * et;
     }
     for (int i = 0; i < n; i++) {
-        rv_cell *c = &j->cells[b->own[i]];
+        rv_cell *c = b->own[i];
         c->c[0] = res.c0[i];
         c->c[1] = res.c1[i];
         c->c[2] = res.c2[i];
         c->t = res.t[i];
+        long o = b->outv[i];
+        if (o >= 0) {
+            memcpy(&j->out_c[3 * o], c->c, 3 * sizeof(float));
+            j->out_t[o] = c->t;
+        }
     }
 }

@@ -11,11 +11,13 @@
 
 typedef struct {
     int cnt, nq;
-    size_t own[RV_BATCH];
+    rv_cell *own[RV_BATCH];  /* the cell written; its medium is already in place */
+    long outv[RV_BATCH];     /* sub-grid: flat output voxel to copy the result to, or -1 */
     float rpo[RV_BATCH];     /* crossing point's distance from the eye, minus rad0 */
     double rp[RV_BATCH];
     float dstep[RV_BATCH];   /* world length of the step, clipped */
-    long q[RV_MAXQ][RV_BATCH];   /* padded cell index, -1 when outside the padded box */
+    const rv_cell *q[RV_MAXQ][RV_BATCH];   /* stencil cells, NULL outside the padded box */
+    const float *qr[RV_MAXQ][RV_BATCH];    /* their distance from the eye, minus rad0 */
     float w[RV_MAXQ][RV_BATCH];  /* 0..2: barycentric (w0 unused), 3..18: Catmull-Rom */
     unsigned char cubic[RV_BATCH];
 } rv_batch;

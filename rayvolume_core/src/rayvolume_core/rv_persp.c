@@ -234,10 +234,18 @@ static void persp_voxel(rv_job *j, const rv_geo *g, long n, long dx, long dy, lo
 }
 
 
-static inline long cell_or_none(const rv_job *j, const rv_geo *g, const int s[3], long a, long b, long c)
+static inline void cell_or_none(const rv_job *j, const rv_geo *g, const int s[3], long a, long b, long c,
+                                rv_batch *bt, int k, int i)
 {
     long x = g->e0[0] + s[0] * a, y = g->e0[1] + s[1] * b, z = g->e0[2] + s[2] * c;
-    return rv_in_pad(j, x, y, z) ? (long)rv_idx(j, x, y, z) : -1;
+    if (!rv_in_pad(j, x, y, z)) {
+        bt->q[k][i] = NULL;
+        bt->qr[k][i] = NULL;
+        return;
+    }
+    size_t q = rv_idx(j, x, y, z);
+    bt->q[k][i] = &j->cells[q];
+    bt->qr[k][i] = &j->rad[q];
 }
 
 /* Scalar half of the batched update: geometry and stencil of one voxel of shell n > 3. */
@@ -246,7 +254,8 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
     long d[3] = {dx, dy, dz};
     int i = bt->cnt++;
     size_t oi = rv_idx(j, g->e0[0] + dx, g->e0[1] + dy, g->e0[2] + dz);
-    bt->own[i] = oi;
+    bt->own[i] = &j->cells[oi];
+    bt->outv[i] = -1;
     double w[3], u[3];
     int s[3];
     double sf = 0.0;
@@ -275,11 +284,10 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
     rv_tri tri;
     triangle(u[0], u[1], m, &tri);
     if (tri.k == 1) {
-        long q = cell_or_none(j, g, s, tri.a[0], tri.b[0], m - tri.a[0] - tri.b[0]);
-        bt->q[0][i] = bt->q[1][i] = bt->q[2][i] = q;
+        for (int k = 0; k < 3; k++) cell_or_none(j, g, s, tri.a[0], tri.b[0], m - tri.a[0] - tri.b[0], bt, k, i);
         bt->w[1][i] = bt->w[2][i] = 0.0f;
     } else {
-        for (int k = 0; k < 3; k++) bt->q[k][i] = cell_or_none(j, g, s, tri.a[k], tri.b[k], m - tri.a[k] - tri.b[k]);
+        for (int k = 0; k < 3; k++) cell_or_none(j, g, s, tri.a[k], tri.b[k], m - tri.a[k] - tri.b[k], bt, k, i);
         bt->w[1][i] = tri.w[1];
         bt->w[2][i] = tri.w[2];
     }
@@ -295,11 +303,12 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
             long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
             int ss[3] = {s[0], s[1], s[2]};
             if (ok && unfold(&a, &b, &c, ss)) {
-                bt->q[k][i] = cell_or_none(j, g, ss, a, b, c);
+                cell_or_none(j, g, ss, a, b, c, bt, k, i);
                 bt->w[k][i] = wa[ia] * wb[ib];
             } else {
                 ok = 0;
-                bt->q[k][i] = -1;
+                bt->q[k][i] = NULL;
+                bt->qr[k][i] = NULL;
                 bt->w[k][i] = 0.0f;
             }
         }
@@ -413,6 +422,7 @@ typedef struct {
     int empty;
     long wa, wb;             /* array extents along a and b */
     rv_cell *buf[2];         /* by shell parity */
+    float *rad[2];           /* distance from the eye minus rad0, by shell parity */
 } rv_face;
 
 typedef struct {
@@ -467,6 +477,129 @@ static inline void fetch_sub(const rv_job *j, const rv_geo *g, const sub_arg *sa
     out->psi[0] = q->psi[0];
     out->psi[1] = q->psi[1];
     out->psi[2] = q->psi[2];
+}
+
+
+/* Trilinear medium at a sub-grid point, index coordinates x3 / 3: each axis has one or two
+ * corners, with weights in thirds. */
+static void sample_thirds(const rv_job *j, const long x3[3], rv_cell *out)
+{
+    const int n[3] = {j->nx, j->ny, j->nz};
+    long i0[3];
+    int cnt[3];
+    float w[3][2];
+    out->phi = out->psi[0] = out->psi[1] = out->psi[2] = 0.0f;
+    for (int a = 0; a < 3; a++) {
+        if (x3[a] <= -3 || x3[a] >= 3L * n[a]) return;
+        long q = x3[a] >= 0 ? x3[a] / 3 : -((-x3[a] + 2) / 3);
+        long r = x3[a] - 3 * q;
+        i0[a] = q;
+        cnt[a] = r ? 2 : 1;
+        w[a][0] = r == 0 ? 1.0f : (r == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
+        w[a][1] = 1.0f - w[a][0];
+    }
+    float acc[4] = {0, 0, 0, 0};
+    for (int dx = 0; dx < cnt[0]; dx++)
+        for (int dy = 0; dy < cnt[1]; dy++) {
+            const rv_cell *row = &j->cells[rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2])];
+            float wxy = w[0][dx] * w[1][dy];
+            for (int dz = 0; dz < cnt[2]; dz++) {
+                float ww = wxy * w[2][dz];
+                acc[0] += ww * row[dz].phi;
+                acc[1] += ww * row[dz].psi[0];
+                acc[2] += ww * row[dz].psi[1];
+                acc[3] += ww * row[dz].psi[2];
+            }
+        }
+    out->phi = acc[0];
+    out->psi[0] = acc[1];
+    out->psi[1] = acc[2];
+    out->psi[2] = acc[3];
+}
+
+static inline void sub_ptr(const sub_arg *sa, int par, const int s[3], long a, long b, long c, rv_batch *bt, int k,
+                           int i)
+{
+    const rv_face *fc = &sa->face[face_index(s)];
+    if (fc->empty || a < fc->lo[0] || a > fc->hi[0] || b < fc->lo[1] || b > fc->hi[1] || c < fc->lo[2] ||
+        c > fc->hi[2]) {
+        bt->q[k][i] = NULL;
+        bt->qr[k][i] = NULL;
+        return;
+    }
+    size_t q = (size_t)(a - fc->lo[0]) * fc->wb + (size_t)(b - fc->lo[1]);
+    bt->q[k][i] = &fc->buf[par][q];
+    bt->qr[k][i] = &fc->rad[par][q];
+}
+
+/* Scalar half of the batched update of one sub-grid point of shell m > 4. */
+static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, const int fs[3], long ua, long ub,
+                          long uc, rv_cell *out, float *out_rad, long outv, rv_batch *bt)
+{
+    int i = bt->cnt++;
+    long U[3] = {ua, ub, uc}, x3[3];
+    double w[3], u[3];
+    int s[3];
+    double sf = 0.0;
+    for (int a = 0; a < 3; a++) {
+        x3[a] = 3 * g->e0[a] + fs[a] * U[a];
+        w[a] = fs[a] * U[a] / 3.0 - g->f[a];
+        s[a] = U[a] != 0 ? fs[a] : (g->f[a] < 0.0 ? -1 : 1);
+        sf += s[a] * g->f[a];
+    }
+    sample_thirds(j, x3, out);
+    bt->own[i] = out;
+    bt->outv[i] = outv;
+    double rv = rv_len(j, w);
+    *out_rad = (float)(rv - j->rad0);
+    long M = 3 * (m - 1);
+    double lam = ((double)(m - 1) - sf) / ((double)m - sf);
+    for (int a = 0; a < 3; a++) {
+        u[a] = 3.0 * s[a] * (g->f[a] + lam * w[a]);
+        if (u[a] < 0.0) u[a] = 0.0;
+    }
+    if (u[0] + u[1] > (double)M) {
+        double sc = (double)M / (u[0] + u[1]);
+        u[0] *= sc;
+        u[1] *= sc;
+    }
+    double rp = lam * rv;
+    bt->rp[i] = rp;
+    bt->rpo[i] = (float)(rp - j->rad0);
+    bt->dstep[i] = j->clipped ? (float)rv_clipped(j, rp, rv) : (float)(rv - rp);
+    int par = (int)((m - 1) & 1);
+    rv_tri tri;
+    triangle(u[0], u[1], M, &tri);
+    if (tri.k == 1) {
+        for (int k = 0; k < 3; k++) sub_ptr(sa, par, s, tri.a[0], tri.b[0], M - tri.a[0] - tri.b[0], bt, k, i);
+        bt->w[1][i] = bt->w[2][i] = 0.0f;
+    } else {
+        for (int k = 0; k < 3; k++) sub_ptr(sa, par, s, tri.a[k], tri.b[k], M - tri.a[k] - tri.b[k], bt, k, i);
+        bt->w[1][i] = tri.w[1];
+        bt->w[2][i] = tri.w[2];
+    }
+    if (bt->nq <= 3) return;
+    long A = (long)u[0], B = (long)u[1];
+    float wa[4], wb[4];
+    rv_cubic_weights((float)(u[0] - A), wa);
+    rv_cubic_weights((float)(u[1] - B), wb);
+    int ok = tri.k == 3;
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            int k = 3 + 4 * ia + ib;
+            long a = A - 1 + ia, b = B - 1 + ib, c = M - a - b;
+            int ss[3] = {s[0], s[1], s[2]};
+            if (ok && unfold(&a, &b, &c, ss)) {
+                sub_ptr(sa, par, ss, a, b, c, bt, k, i);
+                bt->w[k][i] = wa[ia] * wb[ib];
+            } else {
+                ok = 0;
+                bt->q[k][i] = NULL;
+                bt->qr[k][i] = NULL;
+                bt->w[k][i] = 0.0f;
+            }
+        }
+    bt->cubic[i] = (unsigned char)ok;
 }
 
 static void sub_point(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, const int fs[3], long ua, long ub,
@@ -550,6 +683,9 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     sub_arg *sa = argp;
     const rv_geo *g = &sa->geo;
+    rv_batch batch, *bt = &batch;
+    bt->cnt = 0;
+    bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     for (long m = g->nmin; m <= g->nmax; m++) {
         long M = 3 * m, row = 0;
         int par = (int)(m & 1);
@@ -565,19 +701,35 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
                 if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
                 rv_cell *row_cells = &fc->buf[par][(a - fc->lo[0]) * fc->wb];
+                float *row_rad = &fc->rad[par][(a - fc->lo[0]) * fc->wb];
                 for (long b = b0; b <= b1; b++) {
                     long c = M - a - b;
                     rv_cell *out = &row_cells[b - fc->lo[1]];
-                    sub_point(j, g, sa, m, fs, a, b, c, out);
-                    if (a % 3 || b % 3 || c % 3) continue;
+                    long outv = -1;
                     /* a voxel: written once, from the octant that owns it (+ on zero axes) */
-                    if ((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0)) continue;
-                    long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
-                    if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) continue;
-                    size_t v = ((size_t)x * j->ny + y) * j->nz + z;
-                    memcpy(&j->out_c[3 * v], out->c, 3 * sizeof(float));
-                    j->out_t[v] = out->t;
+                    if (!(a % 3 || b % 3 || c % 3) &&
+                        !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
+                        long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
+                        if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
+                            outv = ((long)x * j->ny + y) * j->nz + z;
+                    }
+                    if (m > RV_EXACT_SUBSHELLS) {
+                        batch_add_sub(j, g, sa, m, fs, a, b, c, out, &row_rad[b - fc->lo[1]], outv, bt);
+                        if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                        continue;
+                    }
+                    sub_point(j, g, sa, m, fs, a, b, c, out);
+                    double w[3];
+                    for (int ax = 0; ax < 3; ax++) w[ax] = fs[ax] * (ax == 0 ? a : ax == 1 ? b : c) / 3.0 - g->f[ax];
+                    row_rad[b - fc->lo[1]] = (float)(rv_len(j, w) - j->rad0);
+                    if (outv >= 0) {
+                        memcpy(&j->out_c[3 * outv], out->c, 3 * sizeof(float));
+                        j->out_t[outv] = out->t;
+                    }
                 }
+                /* batches never span rows: same result for any number of threads */
+                rv_batch_run(j, bt);
+                bt->cnt = 0;
             }
         }
         rv_barrier_wait(bar);
@@ -597,13 +749,16 @@ int rv_persp_subgrid(rv_job *j)
         if (fc->empty) continue;
         for (int p = 0; p < 2; p++) {
             fc->buf[p] = malloc((size_t)fc->wa * fc->wb * sizeof(rv_cell));
-            if (!fc->buf[p]) rc = -1;
+            fc->rad[p] = malloc((size_t)fc->wa * fc->wb * sizeof(float));
+            if (!fc->buf[p] || !fc->rad[p]) rc = -1;
         }
     }
     if (rc == 0) rc = rv_parallel(j, j->nthreads, sub_task, &sa);
     for (int fi = 0; fi < 8; fi++) {
-        free(sa.face[fi].buf[0]);
-        free(sa.face[fi].buf[1]);
+        for (int p = 0; p < 2; p++) {
+            free(sa.face[fi].buf[p]);
+            free(sa.face[fi].rad[p]);
+        }
     }
     return rc;
 }
