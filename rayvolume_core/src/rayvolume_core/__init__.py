@@ -71,7 +71,7 @@ def _view(eye, direction):
 
 
 def _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
-         correction, clip_start, clip_end, exact):
+         correction, clip_start, clip_end, exact, points=None):
     extinction = _float32_array(extinction, "extinction", (3, 4))
     emission = _float32_array(emission, "emission", (4,))
     spatial = extinction.shape[:3]
@@ -97,19 +97,28 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
         raise ValueError(f"clip_end must be greater than clip_start, not {clip_end}")
     clip_end = min(clip_end, 1.0e300)
 
+    out_shape = spatial
+    if points is not None:
+        points = np.ascontiguousarray(points, dtype=np.int64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f"points must have shape (k, 3), not {points.shape}")
+        if points.size and (points.min(axis=0) < 0).any() or (points.max(axis=0, initial=-1) >= spatial).any():
+            raise ValueError("points must be voxel indices inside the grid")
+        out_shape = (points.shape[0],)
+
     def one(ext):
-        color = np.empty(spatial + (3,), np.float32)
-        trans = np.empty(spatial, np.float32)
+        color = np.empty(out_shape + (3,), np.float32)
+        trans = np.empty(out_shape, np.float32)
         _core._build(ext, emission, color, trans, view, ortho, matrix,
                      INTERPOLATIONS.index(interpolation), int(subgrid), bool(correction), int(threads),
-                     clip_start, clip_end, exact)
+                     clip_start, clip_end, exact, points)
         return color, trans
 
     if extinction.ndim == 3:
         return one(extinction)
     # RGB extinction: each channel's light travels through its own medium.
-    color = np.empty(spatial + (3,), np.float32)
-    trans = np.empty(spatial + (3,), np.float32)
+    color = np.empty(out_shape + (3,), np.float32)
+    trans = np.empty(out_shape + (3,), np.float32)
     for ch in range(3):
         c, t = one(np.ascontiguousarray(extinction[..., ch]))
         color[..., ch] = c[..., ch]
@@ -136,8 +145,12 @@ def build(extinction, emission, *, eye=None, direction=None, index_to_world=None
 
 
 def build_exact(extinction, emission, *, eye=None, direction=None, index_to_world=None, threads=0,
-                clip_start=0.0, clip_end=math.inf):
+                clip_start=0.0, clip_end=math.inf, points=None):
     """The long-characteristics reference: every ray marched on its own through the trilinear
-    medium (exact to about 1e-7 relative).  Same arguments and outputs as :func:`build`."""
+    medium (exact to about 1e-7 relative).  Same arguments and outputs as :func:`build`.
+
+    ``points`` (k, 3 voxel indices) limits the work to those voxels (the reference is O(N^4) for
+    a whole grid); the outputs are then (k, 3) and (k,).
+    """
     return _run(extinction, emission, eye, direction, index_to_world, "linear", 1, threads, True,
-                clip_start, clip_end, True)
+                clip_start, clip_end, True, points)

@@ -130,9 +130,13 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     PyObject *ext_o, *emi_o, *col_o, *tra_o, *view_o, *m_o;
     int ortho, interp, subgrid, correct, threads, exact;
     double clip_start, clip_end;
-    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
-                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact))
+    PyObject *pts_o = Py_None;
+    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp|O", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
+                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact, &pts_o))
         return NULL;
+    Py_buffer pts;
+    int have_pts = 0;
+    long npts = 0;
 
     rv_buffers b;
     memset(&b, 0, sizeof b);
@@ -164,10 +168,50 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     const Py_ssize_t *shape = b.ext.shape;
     if (get_buffer(emi_o, &b.emi, 0, "emission", 4, shape, 3) != 0) goto done;
     b.have_emi = 1;
-    if (get_buffer(col_o, &b.col, 1, "color_out", 4, shape, 3) != 0) goto done;
-    b.have_col = 1;
-    if (get_buffer(tra_o, &b.tra, 1, "transmittance_out", 3, shape, 0) != 0) goto done;
-    b.have_tra = 1;
+    if (pts_o != Py_None) {
+        if (!exact) {
+            PyErr_SetString(PyExc_ValueError, "points is only for the exact reference");
+            goto done;
+        }
+        if (PyObject_GetBuffer(pts_o, &pts, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+            PyErr_Clear();
+            PyErr_SetString(PyExc_ValueError, "points must be a C-contiguous int64 array of shape (k, 3)");
+            goto done;
+        }
+        have_pts = 1;
+        const char *f = pts.format ? pts.format : "B";
+        if (*f == '<' || *f == '=' || *f == '@') f++;
+        if (pts.itemsize != 8 || !(f[0] == 'q' || f[0] == 'l') || f[1] || pts.ndim != 2 || pts.shape[1] != 3) {
+            PyErr_SetString(PyExc_ValueError, "points must be a C-contiguous int64 array of shape (k, 3)");
+            goto done;
+        }
+        npts = (long)pts.shape[0];
+        const int64_t *pp = pts.buf;
+        for (long i = 0; i < npts; i++)
+            for (int a = 0; a < 3; a++)
+                if (pp[3 * i + a] < 0 || pp[3 * i + a] >= shape[a]) {
+                    PyErr_Format(PyExc_ValueError, "points[%ld] is outside the grid", i);
+                    goto done;
+                }
+        Py_ssize_t cs[3] = {npts, 3, 0};
+        if (get_buffer(col_o, &b.col, 1, "color_out", 2, NULL, 3) != 0) goto done;
+        b.have_col = 1;
+        if (b.col.shape[0] != cs[0]) {
+            PyErr_SetString(PyExc_ValueError, "color_out must have one row per point");
+            goto done;
+        }
+        if (get_buffer(tra_o, &b.tra, 1, "transmittance_out", 1, NULL, 0) != 0) goto done;
+        b.have_tra = 1;
+        if (b.tra.shape[0] != cs[0]) {
+            PyErr_SetString(PyExc_ValueError, "transmittance_out must have one value per point");
+            goto done;
+        }
+    } else {
+        if (get_buffer(col_o, &b.col, 1, "color_out", 4, shape, 3) != 0) goto done;
+        b.have_col = 1;
+        if (get_buffer(tra_o, &b.tra, 1, "transmittance_out", 3, shape, 0) != 0) goto done;
+        b.have_tra = 1;
+    }
     for (int a = 0; a < 3; a++) {
         if (shape[a] < 1 || shape[a] > (1 << 20)) {
             PyErr_SetString(PyExc_ValueError, "extinction must have between 1 and 2**20 voxels per axis");
@@ -227,7 +271,8 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     Py_BEGIN_ALLOW_THREADS
     bad = fill_cells(&j, b.ext.buf, b.emi.buf, &which);
     if (bad < 0) {
-        if (exact) rc = rv_run_exact(&j);
+        if (exact && have_pts) rc = rv_run_exact_at(&j, pts.buf, npts);
+        else if (exact) rc = rv_run_exact(&j);
         else if (ortho) rc = rv_run_ortho(&j);
         else rc = rv_run_persp(&j);
     }
@@ -246,6 +291,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
 
 done:
     free(j.cells);
+    if (have_pts) PyBuffer_Release(&pts);
     release(&b);
     return result;
 }

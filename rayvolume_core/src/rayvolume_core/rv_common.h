@@ -167,6 +167,7 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg);
 
 /* Kernels. Return 0 on success, -1 on allocation failure. */
 int rv_run_exact(rv_job *job);
+int rv_run_exact_at(rv_job *job, const int64_t *points, long count);   /* outputs (count, 3), (count) */
 int rv_run_persp(rv_job *job);
 int rv_run_ortho(rv_job *job);
 

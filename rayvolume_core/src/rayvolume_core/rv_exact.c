@@ -207,6 +207,7 @@ void rv_march(const rv_job *j, const double a[3], const double b[3], int clip, f
 
 typedef struct {
     long total;
+    const int64_t *points;   /* optional (total, 3) voxel indices; NULL: every voxel in order */
 } exact_arg;
 
 static void exact_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
@@ -216,8 +217,17 @@ static void exact_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     double far = 4.0 * ((double)j->nx + j->ny + j->nz + 4.0);
     double un = sqrt(j->dir[0] * j->dir[0] + j->dir[1] * j->dir[1] + j->dir[2] * j->dir[2]);
     for (long v = tid; v < arg->total; v += nth) {
-        long i = v / ((long)j->ny * j->nz), rem = v % ((long)j->ny * j->nz);
-        long y = rem / j->nz, k = rem % j->nz;
+        long i, y, k;
+        if (arg->points) {
+            i = (long)arg->points[3 * v];
+            y = (long)arg->points[3 * v + 1];
+            k = (long)arg->points[3 * v + 2];
+        } else {
+            long rem = v % ((long)j->ny * j->nz);
+            i = v / ((long)j->ny * j->nz);
+            y = rem / j->nz;
+            k = rem % j->nz;
+        }
         double b[3] = {(double)i, (double)y, (double)k}, a[3];
         float o[4];
         if (j->ortho) {
@@ -233,6 +243,12 @@ static void exact_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 
 int rv_run_exact(rv_job *j)
 {
-    exact_arg arg = {(long)j->nx * j->ny * j->nz};
+    exact_arg arg = {(long)j->nx * j->ny * j->nz, NULL};
+    return rv_parallel(j, j->nthreads, exact_task, &arg);
+}
+
+int rv_run_exact_at(rv_job *j, const int64_t *points, long count)
+{
+    exact_arg arg = {count, points};
     return rv_parallel(j, j->nthreads, exact_task, &arg);
 }

@@ -297,6 +297,25 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
     rv_cubic_weights((float)(u[0] - A), wa);
     rv_cubic_weights((float)(u[1] - B), wb);
     int ok = tri.k == 3;
+    long x0 = g->e0[0] + s[0] * (A - 1), x1 = g->e0[0] + s[0] * (A + 2);
+    long y0 = g->e0[1] + s[1] * (B - 1), y1 = g->e0[1] + s[1] * (B + 2);
+    long z0 = g->e0[2] + s[2] * (m - A - B - 4), z1 = g->e0[2] + s[2] * (m - A - B + 2);
+    if (ok && A >= 1 && B >= 1 && m - A - B - 4 >= 0 && rv_in_pad(j, x0, y0, z0) && rv_in_pad(j, x1, y1, z1)) {
+        /* the whole 4x4 block lies in this octant and in the padded box: plain strides */
+        long sa_ = s[0] * (long)j->py * j->pz, sb_ = s[1] * (long)j->pz, sc_ = s[2];
+        long base = (long)rv_idx(j, g->e0[0] + s[0] * (A - 1), g->e0[1] + s[1] * (B - 1),
+                                 g->e0[2] + s[2] * (m - A - B + 2));
+        for (int ia = 0; ia < 4; ia++)
+            for (int ib = 0; ib < 4; ib++) {
+                int k = 3 + 4 * ia + ib;
+                long q = base + ia * sa_ + ib * sb_ - (ia + ib) * sc_;
+                bt->q[k][i] = &j->cells[q];
+                bt->qr[k][i] = &j->rad[q];
+                bt->w[k][i] = wa[ia] * wb[ib];
+            }
+        bt->cubic[i] = 1;
+        return;
+    }
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
             int k = 3 + 4 * ia + ib;
@@ -584,6 +603,22 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
     rv_cubic_weights((float)(u[0] - A), wa);
     rv_cubic_weights((float)(u[1] - B), wb);
     int ok = tri.k == 3;
+    const rv_face *fc = &sa->face[face_index(s)];
+    if (ok && !fc->empty && A - 1 >= fc->lo[0] && A + 2 <= fc->hi[0] && B - 1 >= fc->lo[1] && B + 2 <= fc->hi[1] &&
+        M - A - B - 4 >= fc->lo[2] && M - A - B + 2 <= fc->hi[2] && M - A - B - 4 >= 0) {
+        /* the whole 4x4 block lies in this octant's array: plain offsets */
+        size_t base = (size_t)(A - 1 - fc->lo[0]) * fc->wb + (size_t)(B - 1 - fc->lo[1]);
+        for (int ia = 0; ia < 4; ia++)
+            for (int ib = 0; ib < 4; ib++) {
+                int k = 3 + 4 * ia + ib;
+                size_t q = base + (size_t)ia * fc->wb + ib;
+                bt->q[k][i] = &fc->buf[par][q];
+                bt->qr[k][i] = &fc->rad[par][q];
+                bt->w[k][i] = wa[ia] * wb[ib];
+            }
+        bt->cubic[i] = 1;
+        return;
+    }
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
             int k = 3 + 4 * ia + ib;
