@@ -20,7 +20,7 @@ def test_quick_bench_prints_a_row_per_method():
         rows[name] = parts
     assert set(rows) == {"linear", "cubic", "subgrid-linear", "subgrid-cubic", "exact"}
     err = {k: float(v[-5]) for k, v in rows.items()}
-    ms = {k: float(v[-10]) for k, v in rows.items()}
+    ms = {k: float(v[-8]) for k, v in rows.items()}
     assert err["subgrid-cubic"] < err["subgrid-linear"] < err["linear"]
     assert err["exact"] == 0.0
     assert all(ms[k] < ms["exact"] for k in ms if k != "exact")
