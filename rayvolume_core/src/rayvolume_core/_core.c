@@ -5,6 +5,7 @@
 
 #include <stdlib.h>
 #include <string.h>
+#include <pthread.h>
 #include <unistd.h>
 
 #include "rv_common.h"
@@ -87,27 +88,92 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
     return 0;
 }
 
-/* Copy the medium into the padded cells; returns the flat index of the first invalid voxel and
- * which input it was in (1: extinction, 2: emission), or -1. */
+/* Copy the medium into the padded cells, and reset the zero-medium padding (t = 1, C = 0);
+ * returns the flat index of the first invalid voxel and which input it was in (1: extinction,
+ * 2: emission), or -1. */
+static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
+
 static long fill_cells(rv_job *j, const float *ext, const float *emi, int *which)
 {
     long v = 0;
-    for (long x = 0; x < j->nx; x++)
-        for (long y = 0; y < j->ny; y++) {
-            rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+    for (long x = -1; x <= j->nx; x++)
+        for (long y = -1; y <= j->ny; y++) {
+            rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
+            if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
+                for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
+                continue;
+            }
+            row[0] = empty_cell;
+            row[j->pz - 1] = empty_cell;
+            row++;
             for (long z = 0; z < j->nz; z++, v++) {
                 float e = ext[v];
                 if (!(e >= 0.0f && e <= FLT_MAX)) { *which = 1; return v; }
-                row[z].phi = e;
+                rv_cell *c = &row[z];
+                c->phi = e;
                 for (int ch = 0; ch < 3; ch++) {
                     float q = emi[3 * v + ch];
                     if (!(q >= 0.0f && q <= FLT_MAX)) { *which = 2; return v; }
-                    row[z].psi[ch] = q;
+                    c->psi[ch] = q;
+                    c->c[ch] = 0.0f;
                 }
-                row[z].t = 1.0f;
+                c->t = 1.0f;
             }
         }
     return -1;
+}
+
+/* The padded working arrays are kept between builds: a fly-through rebuilds the same grid every
+ * frame, and fresh pages cost the kernel a zeroing pass and a fault per 4 KiB. */
+static struct {
+    pthread_mutex_t lock;
+    void *cells, *rad;
+    size_t ncell;
+} cache = {PTHREAD_MUTEX_INITIALIZER, NULL, NULL, 0};
+
+static int take_buffers(rv_job *j, size_t ncell)
+{
+    if (pthread_mutex_trylock(&cache.lock) == 0) {
+        if (cache.ncell < ncell || cache.ncell > 4 * ncell) {
+            free(cache.cells);
+            free(cache.rad);
+            cache.cells = malloc(ncell * sizeof(rv_cell));
+            cache.rad = malloc(ncell * sizeof(float));
+            cache.ncell = (cache.cells && cache.rad) ? ncell : 0;
+            if (!cache.ncell) {
+                free(cache.cells);
+                free(cache.rad);
+                cache.cells = cache.rad = NULL;
+                pthread_mutex_unlock(&cache.lock);
+                return -1;
+            }
+        }
+        j->cells = cache.cells;
+        j->rad = cache.rad;
+        return 1;   /* holds the lock until give_buffers */
+    }
+    /* another build (another Python thread) has the cache: work on private arrays */
+    j->cells = malloc(ncell * sizeof(rv_cell));
+    j->rad = malloc(ncell * sizeof(float));
+    if (!j->cells || !j->rad) {
+        free(j->cells);
+        free(j->rad);
+        j->cells = NULL;
+        j->rad = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+static void give_buffers(rv_job *j, int cached)
+{
+    if (cached == 1) pthread_mutex_unlock(&cache.lock);
+    else if (cached == 0) {
+        free(j->cells);
+        free(j->rad);
+    }
+    j->cells = NULL;
+    j->rad = NULL;
 }
 
 static int default_threads(void)
@@ -144,6 +210,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     memset(&j, 0, sizeof j);
     PyObject *result = NULL;
     double view[3];
+    int held = -1;
 
     if (interp != RV_LINEAR && interp != RV_CUBIC) {
         PyErr_SetString(PyExc_ValueError, "interpolation must be linear or cubic");
@@ -259,12 +326,15 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     j.out_t = b.tra.buf;
 
     size_t ncell = (size_t)j.px * j.py * j.pz;
-    j.cells = calloc(ncell, sizeof(rv_cell));
-    if (!j.cells) {
+    int cached = -1;
+    Py_BEGIN_ALLOW_THREADS
+    cached = take_buffers(&j, ncell);
+    Py_END_ALLOW_THREADS
+    if (cached < 0) {
         PyErr_NoMemory();
         goto done;
     }
-    for (size_t i = 0; i < ncell; i++) j.cells[i].t = 1.0f;
+    held = cached;
 
     int which = 0, rc = 0;
     long bad;
@@ -290,7 +360,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     result = Py_NewRef(Py_None);
 
 done:
-    free(j.cells);
+    if (held >= 0) give_buffers(&j, held);
     if (have_pts) PyBuffer_Release(&pts);
     release(&b);
     return result;

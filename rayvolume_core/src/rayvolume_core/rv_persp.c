@@ -419,12 +419,7 @@ int rv_run_persp(rv_job *j)
     voxel_arg arg;
     geo_init(j, &arg.geo);
     arg.geo.sub = 1;
-    j->rad = malloc((size_t)j->px * j->py * j->pz * sizeof(float));
-    if (!j->rad) return -1;
-    int rc = rv_parallel(j, j->nthreads, voxel_task, &arg);
-    free(j->rad);
-    j->rad = NULL;
-    if (rc != 0) return -1;
+    if (rv_parallel(j, j->nthreads, voxel_task, &arg) != 0) return -1;
     copy_out(j);
     return 0;
 }
