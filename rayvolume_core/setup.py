@@ -13,7 +13,7 @@ setup(
             depends=sorted(glob.glob(os.path.join(src, "*.h"))),
             define_macros=[("Py_LIMITED_API", "0x030B0000")],
             py_limited_api=True,
-            extra_compile_args=["-std=c11", "-O3", "-g", "-fno-math-errno", "-fno-trapping-math", "-Wall", "-Wextra",
+            extra_compile_args=["-std=c11", "-O3", "-fno-math-errno", "-fno-trapping-math", "-Wall", "-Wextra",
                                 "-Wno-unused-parameter", "-pthread", "-D_GNU_SOURCE"],
             extra_link_args=["-pthread"],
         )
