@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import rayvolume_core as rc
-from conftest import METHODS, rel_rmse, sharp_volume, smooth_volume
+from volumes import METHODS, rel_rmse, sharp_volume, smooth_volume
 
 N = (24, 22, 20)
 ROTATED = np.array([[0.8, -0.3, 0.1], [0.35, 0.9, 0.0], [0.05, 0.1, 1.2]])

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import rayvolume_core as rc
-from conftest import METHODS
+from volumes import METHODS
 
 ALL = METHODS + [("exact", 0)]
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import rayvolume_core as rc
-from conftest import METHODS, smooth_volume
+from volumes import METHODS, smooth_volume
 
 ANISO = np.diag([0.5, 1.0, 2.0])
 SHEAR = np.array([[1.0, 0.2, 0.0], [0.0, 0.8, 0.3], [0.1, 0.0, 1.1]])

@@ -1,5 +1,5 @@
+"""Test volumes and helpers shared by the core tests."""
 import numpy as np
-import pytest
 
 METHODS = [("linear", 1), ("cubic", 1), ("linear", 3), ("cubic", 3)]
 
@@ -30,12 +30,3 @@ def sharp_volume(n=(24, 22, 20)):
 def rel_rmse(a, b):
     return float(np.sqrt(((a - b) ** 2).mean()) / max(np.sqrt((b**2).mean()), 1e-30))
 
-
-@pytest.fixture
-def smooth():
-    return smooth_volume()
-
-
-@pytest.fixture
-def sharp():
-    return sharp_volume()
