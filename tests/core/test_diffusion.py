@@ -27,3 +27,10 @@ def test_subgrid_and_cubic_cure_diffusion(spread):
     assert spread["cubic"][2] < spread["linear"][2]
     assert spread["subgrid-linear"][2] < spread["linear"][2]
     assert spread["subgrid-cubic"][2] <= min(spread[k][2] for k in ("linear", "cubic", "subgrid-linear"))
+
+
+def test_no_method_leaves_negative_colour_behind_the_bright_voxel():
+    _, res, _, _ = bench.diffusion(shape=(40, 40, 40))
+    for name, (c, t) in res.items():
+        assert c.min() >= 0.0, name
+        assert t.max() <= 1.0, name

@@ -199,7 +199,7 @@ def plot(results, spread, diff, out):
     zsl = src[2]
     for axi, name in zip(axes, names):
         img = res[name][0][:, :, zsl].sum(-1).T
-        axi.imshow(np.sqrt(img / max(img.max(), 1e-30)), origin="lower", cmap="magma")
+        axi.imshow(np.sqrt(np.clip(img / max(img.max(), 1e-30), 0, 1)), origin="lower", cmap="magma")
         axi.set_title(f"{name}\nspread@10: {spread[name][2]:.2f}", fontsize=8)
         axi.set_xticks([])
         axi.set_yticks([])

@@ -150,7 +150,11 @@ static inline void rv_limit(float lin[4], const float cub[4], const float lo[4],
         }
     }
     if (th < 0.0f) th = 0.0f;
-    for (int ch = 0; ch < 4; ch++) lin[ch] += th * (cub[ch] - lin[ch]);
+    for (int ch = 0; ch < 4; ch++) {
+        float v = lin[ch] + th * (cub[ch] - lin[ch]);
+        /* rounding of the blend must not leave the range either (C >= 0, t <= 1) */
+        lin[ch] = v < lo[ch] ? lo[ch] : (v > hi[ch] ? hi[ch] : v);
+    }
 }
 
 /* Trilinear medium at an index-space point (zero outside the padded box). */
