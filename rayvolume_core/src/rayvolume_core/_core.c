@@ -93,10 +93,9 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
  * 2: emission), or -1. */
 static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
 
-static long fill_cells(rv_job *j, const float *ext, const float *emi, int *which)
+static long fill_cells(rv_job *j, const float *ext, const float *emi, long x0, long x1, int *which)
 {
-    long v = 0;
-    for (long x = -1; x <= j->nx; x++)
+    for (long x = x0; x < x1; x++)
         for (long y = -1; y <= j->ny; y++) {
             rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
             if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
@@ -106,6 +105,7 @@ static long fill_cells(rv_job *j, const float *ext, const float *emi, int *which
             row[0] = empty_cell;
             row[j->pz - 1] = empty_cell;
             row++;
+            long v = ((long)x * j->ny + y) * j->nz;
             for (long z = 0; z < j->nz; z++, v++) {
                 float e = ext[v];
                 if (!(e >= 0.0f && e <= FLT_MAX)) { *which = 1; return v; }
@@ -119,6 +119,40 @@ static long fill_cells(rv_job *j, const float *ext, const float *emi, int *which
                 }
                 c->t = 1.0f;
             }
+        }
+    return -1;
+}
+
+typedef struct {
+    const float *ext, *emi;
+    long bad[256];
+    int which[256];
+} fill_arg;
+
+static void fill_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    (void)bar;
+    fill_arg *a = argp;
+    long span = j->nx + 2;
+    long x0 = -1 + span * tid / nth, x1 = -1 + span * (tid + 1) / nth;
+    a->which[tid] = 0;
+    a->bad[tid] = fill_cells(j, a->ext, a->emi, x0, x1, &a->which[tid]);
+}
+
+/* Parallel fill; the first invalid voxel in memory order is the one reported. */
+static long fill_all(rv_job *j, const float *ext, const float *emi, int *which)
+{
+    fill_arg a;
+    a.ext = ext;
+    a.emi = emi;
+    int nth = j->nthreads > 256 ? 256 : j->nthreads;
+    if (j->nx + 2 < nth) nth = 1;
+    for (int t = 0; t < nth; t++) a.bad[t] = -1;
+    if (rv_parallel(j, nth, fill_task, &a) != 0) return fill_cells(j, ext, emi, -1, j->nx + 1, which);
+    for (int t = 0; t < nth; t++)
+        if (a.bad[t] >= 0) {
+            *which = a.which[t];
+            return a.bad[t];
         }
     return -1;
 }
@@ -339,7 +373,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     int which = 0, rc = 0;
     long bad;
     Py_BEGIN_ALLOW_THREADS
-    bad = fill_cells(&j, b.ext.buf, b.emi.buf, &which);
+    bad = fill_all(&j, b.ext.buf, b.emi.buf, &which);
     if (bad < 0) {
         if (exact && have_pts) rc = rv_run_exact_at(&j, pts.buf, npts);
         else if (exact) rc = rv_run_exact(&j);

@@ -141,6 +141,16 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         rv_barrier_wait(bar);
         if (kk == last) break;
     }
+    /* unpadded outputs, one x-slab per thread */
+    for (long x = (long)j->nx * tid / nth; x < (long)j->nx * (tid + 1) / nth; x++)
+        for (long y = 0; y < j->ny; y++) {
+            const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+            size_t v = ((size_t)x * j->ny + y) * j->nz;
+            for (long z = 0; z < j->nz; z++, v++) {
+                memcpy(&j->out_c[3 * v], row[z].c, 3 * sizeof(float));
+                j->out_t[v] = row[z].t;
+            }
+        }
 }
 
 static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
@@ -198,18 +208,7 @@ int rv_run_ortho(rv_job *j)
     memset(&arg, 0, sizeof arg);
     geo_init(j, &arg.geo);
     rv_ortho_geo *g = &arg.geo;
-    if (j->subgrid != 3) {
-        if (rv_parallel(j, j->nthreads, voxel_task, &arg) != 0) return -1;
-        size_t v = 0;
-        for (long x = 0; x < j->nx; x++)
-            for (long y = 0; y < j->ny; y++)
-                for (long z = 0; z < j->nz; z++, v++) {
-                    const rv_cell *c = &j->cells[rv_idx(j, x, y, z)];
-                    memcpy(&j->out_c[3 * v], c->c, 3 * sizeof(float));
-                    j->out_t[v] = c->t;
-                }
-        return 0;
-    }
+    if (j->subgrid != 3) return rv_parallel(j, j->nthreads, voxel_task, &arg);
     g->sa = 3L * g->n[g->a0] + 4;
     g->sb = 3L * g->n[g->a1] + 4;
     g->slice[0] = malloc((size_t)g->sa * g->sb * sizeof(rv_cell));

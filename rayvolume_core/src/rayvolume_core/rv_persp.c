@@ -338,6 +338,8 @@ typedef struct {
     rv_geo geo;
 } voxel_arg;
 
+static void copy_out(rv_job *j, long x0, long x1);
+
 static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     const rv_geo *g = &((voxel_arg *)argp)->geo;
@@ -394,14 +396,16 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         bt->cnt = 0;
         rv_barrier_wait(bar);
     }
+    copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }
 
-static void copy_out(rv_job *j)
+/* Unpadded outputs from the padded cells, for the x-slab [x0, x1). */
+static void copy_out(rv_job *j, long x0, long x1)
 {
-    size_t v = 0;
-    for (long x = 0; x < j->nx; x++)
+    for (long x = x0; x < x1; x++)
         for (long y = 0; y < j->ny; y++) {
             const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+            size_t v = ((size_t)x * j->ny + y) * j->nz;
             for (long z = 0; z < j->nz; z++, v++) {
                 j->out_c[3 * v] = row[z].c[0];
                 j->out_c[3 * v + 1] = row[z].c[1];
@@ -419,9 +423,7 @@ int rv_run_persp(rv_job *j)
     voxel_arg arg;
     geo_init(j, &arg.geo);
     arg.geo.sub = 1;
-    if (rv_parallel(j, j->nthreads, voxel_task, &arg) != 0) return -1;
-    copy_out(j);
-    return 0;
+    return rv_parallel(j, j->nthreads, voxel_task, &arg);
 }
 
 /* ---- 3x sub-grid: each shell's triangles carry a lattice three times denser (the paper's
