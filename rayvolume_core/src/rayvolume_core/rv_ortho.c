@@ -126,8 +126,10 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     rv_cubic_weights(fb, cw[1]);
     long nk = g->n[g->k];
     long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    /* contiguous rows per thread: interleaved ones would share every stencil's cache lines */
+    long span = g->n[g->a0] + 2, a_lo = -1 + span * tid / nth, a_hi = -1 + span * (tid + 1) / nth;
     for (long kk = first;; kk += g->sg) {
-        for (long a = -1 + tid; a <= g->n[g->a0]; a += nth) {
+        for (long a = a_lo; a < a_hi; a++) {
             for (long b = -1; b <= g->n[g->a1]; b++) {
                 int inside;
                 rv_cell *out = &j->cells[cell_at(j, g, a, b, kk, &inside)];
@@ -168,7 +170,7 @@ static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *arg
     for (long kk = first;; kk += g->sg) {
         rv_cell *prev = kk == first ? NULL : g->slice[cur ^ 1];
         rv_cell *dst = g->slice[cur];
-        for (long ia = tid; ia < g->sa; ia += nth) {
+        for (long ia = g->sa * tid / nth; ia < g->sa * (tid + 1) / nth; ia++) {
             long A = ia - 3;
             for (long ib = 0; ib < g->sb; ib++) {
                 long B = ib - 3;

@@ -719,15 +719,23 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     bt->cnt = 0;
     bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     for (long m = g->nmin; m <= g->nmax; m++) {
-        long M = 3 * m, row = 0;
+        long M = 3 * m, row = 0, rows_total = 0;
         int par = (int)(m & 1);
+        for (int fi = 0; fi < 8; fi++) {
+            const rv_face *fc = &sa->face[fi];
+            if (fc->empty) continue;
+            long a1 = fc->hi[0] < M ? fc->hi[0] : M;
+            if (a1 >= fc->lo[0]) rows_total += a1 - fc->lo[0] + 1;
+        }
+        if (rows_total == 0) rows_total = 1;
         for (int fi = 0; fi < 8; fi++) {
             rv_face *fc = &sa->face[fi];
             if (fc->empty) continue;
             int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
             long a1 = fc->hi[0] < M ? fc->hi[0] : M;
             for (long a = fc->lo[0]; a <= a1; a++, row++) {
-                if (row % nth != tid) continue;
+                /* contiguous runs of rows per thread, so neighbouring rows share a core */
+                if ((row * nth) / rows_total != tid) continue;
                 long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
                 /* c = M - a - b must lie in [lo2, hi2] */
                 if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
