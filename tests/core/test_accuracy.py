@@ -91,3 +91,23 @@ def test_clip_start_and_end_match_the_reference():
     idx = np.indices(ext.shape).transpose(1, 2, 3, 0)
     near = np.linalg.norm(idx - np.array(eye), axis=-1) <= 3.0
     assert np.all(te[near] == 1.0) and np.all(ce[near] == 0.0)
+
+
+@pytest.mark.parametrize("interp, sub", METHODS)
+def test_no_seams_along_the_planes_through_the_eye(interp, sub):
+    """Octant edges (the planes x, y or z = eye) are where the wavefront's triangles meet: the
+    error there must stay of the size it has elsewhere at the same distances.  (The octahedron
+    folds there, so sub-grid + cubic drops to about sub-grid + linear's accuracy on those planes:
+    measured 1.7x its error elsewhere, still 5x below plain linear.)"""
+    ext, emi = VOLUMES["smooth"]
+    eye = (10.3, 11.6, 9.2)
+    ce, te = rc.build_exact(ext, emi, eye=eye)
+    c, t = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid=sub)
+    err = np.abs(c - ce).sum(-1) + np.abs(t - te)
+    idx = np.indices(ext.shape).transpose(1, 2, 3, 0)
+    e0 = np.round(eye)
+    on_plane = (np.abs(idx - e0) < 0.5).any(-1)
+    r = np.linalg.norm(idx - np.asarray(eye), axis=-1)
+    ring = (r > 4) & (r < 9)
+    assert err[on_plane & ring].mean() <= 2.0 * err[~on_plane & ring].mean()
+    assert err[on_plane & ring].max() <= 2.0 * err[~on_plane & ring].max()
