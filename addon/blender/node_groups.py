@@ -1,0 +1,218 @@
+"""The generated node groups, one builder function each, get-or-create with a version stamp.
+
+- sampler group (one per volume: it holds that volume's atlas image): array index -> C, t
+  Closest fetches at texel centres, bilinear weights in the tree, two slices lerped (seam-free,
+  see logic/atlas.py, whose `sample()` is this tree's numpy twin).
+- composite group (one per volume): a surface shader -> formula (3) of METHOD.md:
+  C (1 - t_p) + t * shader, with the surface's own transmittance t_p kept; it maps the
+  shading point to array index through the volume's object space.
+The per-frame values (grid size, atlas layout, object -> index map) are Value / socket defaults,
+updated in place by `set_sampler_constants`, so Eevee never recompiles shaders for them.
+"""
+import bpy
+
+from ..logic import atlas as atlas_logic
+from . import names
+from .node_wiring import Wiring
+
+CONSTANTS = ("nx", "ny", "nz", "cols", "width", "height")
+HULL_INDEX_ATTRIBUTE = "rv_index"
+
+
+def _stale(group):
+    return group.get(names.TAG) != names.NODE_VERSION
+
+
+def _get_or_create(name, builder, *args):
+    group = bpy.data.node_groups.get(name)
+    if group is not None and not names.tagged(group):
+        raise RuntimeError(f"a node group named '{name}' exists and is not the add-on's")
+    if group is None:
+        group = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    elif not _stale(group):
+        return group
+    # Rebuild in place: users of the group (materials) keep pointing at the same datablock.
+    group.nodes.clear()
+    group.interface.clear()
+    builder(group, *args)
+    names.tag(group)
+    return group
+
+
+# -- sampler -------------------------------------------------------------------------------------
+def _build_sampler(group, image):
+    iface = group.interface
+    iface.new_socket("Index", in_out="INPUT", socket_type="NodeSocketVector")
+    iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+    iface.new_socket("Transmittance", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    w = Wiring(group)
+    gin = w.node("NodeGroupInput")
+    out = w.node("NodeGroupOutput")
+    p = gin.outputs["Index"]
+    k = {c: w.value("RV_" + c, 1.0) for c in CONSTANTS}
+    n = w.combine(k["nx"], k["ny"], k["nz"])
+    n1 = w.vmath("SUBTRACT", n, (1.0, 1.0, 1.0))
+    eps = atlas_logic.INSIDE_EPSILON
+    px, py, pz = w.separate(p)
+    n1x, n1y, n1z = w.separate(n1)
+    inside = None
+    for comp, lim in ((px, n1x), (py, n1y), (pz, n1z)):
+        above = w.math("GREATER_THAN", comp, -eps)
+        below = w.math("LESS_THAN", comp, w.math("ADD", lim, eps))
+        both = w.math("MULTIPLY", above, below)
+        inside = both if inside is None else w.math("MULTIPLY", inside, both)
+    q = w.vmath("MINIMUM", w.vmath("MAXIMUM", p, (0.0, 0.0, 0.0)), n1)
+    # lo = min(floor(q), max(n - 2, 0)) so that hi = lo + 1 stays inside; f = q - lo in [0, 1].
+    n2 = w.vmath("MAXIMUM", w.vmath("SUBTRACT", n, (2.0, 2.0, 2.0)), (0.0, 0.0, 0.0))
+    lo = w.vmath("MINIMUM", w.vmath("FLOOR", q), n2)
+    hi = w.vmath("MINIMUM", w.vmath("ADD", lo, (1.0, 1.0, 1.0)), n1)
+    f = w.vmath("SUBTRACT", q, lo)
+    lox, loy, loz = w.separate(lo)
+    hix, hiy, hiz = w.separate(hi)
+    fx, fy, fz = w.separate(f)
+
+    def fetch(ox, oy, kz, jy):
+        u = w.math("DIVIDE", w.math("ADD", w.math("ADD", ox, kz), 0.5), k["width"])
+        v = w.math("DIVIDE", w.math("ADD", w.math("ADD", oy, jy), 0.5), k["height"])
+        tex = w.node("ShaderNodeTexImage", interpolation="Closest", extension="EXTEND")
+        tex.image = image
+        w.feed(tex.inputs["Vector"], w.combine(u, v, 0.0))
+        return tex.outputs["Color"], tex.outputs["Alpha"]
+
+    slices = []
+    for kx in (lox, hix):   # the atlas is sliced along x (see logic/atlas.py)
+        row = w.math("FLOOR", w.math("DIVIDE", w.math("ADD", kx, 0.5), k["cols"]))
+        col = w.math("SUBTRACT", kx, w.math("MULTIPLY", row, k["cols"]))
+        ox = w.math("MULTIPLY", col, k["nz"])
+        oy = w.math("MULTIPLY", row, k["ny"])
+        c00, a00 = fetch(ox, oy, loz, loy)
+        c10, a10 = fetch(ox, oy, hiz, loy)
+        c01, a01 = fetch(ox, oy, loz, hiy)
+        c11, a11 = fetch(ox, oy, hiz, hiy)
+        c = w.vlerp(w.vlerp(c00, c10, fz), w.vlerp(c01, c11, fz), fy)
+        a = w.lerp(w.lerp(a00, a10, fz), w.lerp(a01, a11, fz), fy)
+        slices.append((c, a))
+    c = w.vlerp(slices[0][0], slices[1][0], fx)
+    a = w.lerp(slices[0][1], slices[1][1], fx)
+    # Outside the grid: C = 0, t = 1 (the hull in front composites instead).
+    w.feed(out.inputs["Color"], w.vmath("SCALE", c, inside))
+    w.feed(out.inputs["Transmittance"], w.math("MULTIPLY_ADD", inside, w.math("SUBTRACT", a, 1.0), 1.0))
+
+
+def sampler_group(volume_object, image):
+    g = _get_or_create(names.per_volume("sampler", volume_object.name), _build_sampler, image)
+    # Keep the image current even if the group was not rebuilt.
+    for n in g.nodes:
+        if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
+            n.image = image
+    return g
+
+
+def _index_from_object_space(w, volume_object):
+    """Shading point -> array index: the volume's object space, then an affine map whose rows
+    (RV_row0..2, RV_off0..2) set_constants keeps current."""
+    tc = w.node("ShaderNodeTexCoord", name="RV_coords")
+    tc.object = volume_object
+    rows = []
+    for r in range(3):
+        d = w.node("ShaderNodeVectorMath", name=f"RV_row{r}", operation="DOT_PRODUCT")
+        w.feed(d.inputs[0], tc.outputs["Object"])
+        rows.append(w.math("ADD", d.outputs["Value"], w.value(f"RV_off{r}", 0.0)))
+    return w.combine(*rows)
+
+
+def set_constants(sampler, composite, layout, object_to_array):
+    """Update the per-frame values in place. object_to_array: 4x4 (object space -> array index)."""
+    vals = {"nx": layout.nx, "ny": layout.ny, "nz": layout.nz, "cols": layout.cols,
+            "width": layout.width, "height": layout.height}
+    for c, v in vals.items():
+        s = sampler.nodes["RV_" + c].outputs[0]
+        if s.default_value != float(v):
+            s.default_value = float(v)
+    nodes = composite.nodes
+    for r in range(3):
+        row = tuple(float(x) for x in object_to_array[r][:3])
+        sock = nodes[f"RV_row{r}"].inputs[1]
+        if tuple(sock.default_value) != row:
+            sock.default_value = row
+        off = nodes[f"RV_off{r}"].outputs[0]
+        if off.default_value != float(object_to_array[r][3]):
+            off.default_value = float(object_to_array[r][3])
+
+
+# -- composite -------------------------------------------------------------------------------------
+def _build_composite(group, sampler, volume_object):
+    iface = group.interface
+    iface.new_socket("Shader", in_out="INPUT", socket_type="NodeSocketShader")
+    s = iface.new_socket("Surface Transmittance", in_out="INPUT", socket_type="NodeSocketFloat")
+    s.default_value, s.min_value, s.max_value = 0.0, 0.0, 1.0
+    iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    w = Wiring(group)
+    gin = w.node("NodeGroupInput")
+    gout = w.node("NodeGroupOutput")
+    samp = w.node("ShaderNodeGroup", name="RV_sampler")
+    samp.node_tree = sampler
+    w.feed(samp.inputs["Index"], _index_from_object_space(w, volume_object))
+    C, t = samp.outputs["Color"], samp.outputs["Transmittance"]
+    tp = gin.outputs["Surface Transmittance"]
+    # C (1 - t_p): the fog in front of the surface, where the surface itself is opaque.
+    em = w.node("ShaderNodeEmission")
+    w.feed(em.inputs["Color"], w.vmath("SCALE", C, w.math("SUBTRACT", 1.0, tp)))
+    em.inputs["Strength"].default_value = 1.0
+    # t * shader: mix with a black, opaque nothing (emission of strength 0).
+    black = w.node("ShaderNodeEmission")
+    black.inputs["Strength"].default_value = 0.0
+    mix = w.node("ShaderNodeMixShader")
+    w.feed(mix.inputs["Fac"], t)
+    w.feed(mix.inputs[1], black.outputs[0])
+    w.feed(mix.inputs[2], gin.outputs["Shader"])
+    # The mix scaled the surface's transparency by t as well; give back (1 - t) t_p of it.
+    tr = w.node("ShaderNodeBsdfTransparent")
+    w.feed(tr.inputs["Color"], w.combine(*(w.math("MULTIPLY", w.math("SUBTRACT", 1.0, t), tp),) * 3))
+    add1 = w.node("ShaderNodeAddShader")
+    w.feed(add1.inputs[0], em.outputs[0])
+    w.feed(add1.inputs[1], mix.outputs[0])
+    add2 = w.node("ShaderNodeAddShader")
+    w.feed(add2.inputs[0], add1.outputs[0])
+    w.feed(add2.inputs[1], tr.outputs[0])
+    w.feed(gout.inputs["Shader"], add2.outputs[0])
+
+
+def composite_group(volume_object, sampler):
+    g = _get_or_create(names.per_volume("composite", volume_object.name), _build_composite, sampler,
+                       volume_object)
+    g.nodes["RV_sampler"].node_tree = sampler
+    g.nodes["RV_coords"].object = volume_object
+    return g
+
+
+# -- hull material ----------------------------------------------------------------------------------
+def build_hull_tree(material, sampler):
+    """Hull: emission C and transmittance t for Eevee; invisible (transparent) for Cycles."""
+    tree = material.node_tree
+    tree.nodes.clear()
+    w = Wiring(tree)
+    samp = w.node("ShaderNodeGroup", name="RV_sampler")
+    samp.node_tree = sampler
+    # The hull carries its array-index position as a vertex attribute: interpolated from small
+    # exact values, it stays precise 10^5 units from the origin, where the world position
+    # (single precision on the GPU) would be off by a tenth of a voxel.
+    attr = w.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=HULL_INDEX_ATTRIBUTE)
+    w.feed(samp.inputs["Index"], attr.outputs["Vector"])
+    em = w.node("ShaderNodeEmission")
+    w.feed(em.inputs["Color"], samp.outputs["Color"])
+    em.inputs["Strength"].default_value = 1.0
+    tr = w.node("ShaderNodeBsdfTransparent")
+    t = samp.outputs["Transmittance"]
+    w.feed(tr.inputs["Color"], w.combine(t, t, t))
+    add = w.node("ShaderNodeAddShader")
+    w.feed(add.inputs[0], em.outputs[0])
+    w.feed(add.inputs[1], tr.outputs[0])
+    out_e = w.node("ShaderNodeOutputMaterial", name="RV_output_eevee", target="EEVEE")
+    w.feed(out_e.inputs["Surface"], add.outputs[0])
+    invisible = w.node("ShaderNodeBsdfTransparent")
+    out_c = w.node("ShaderNodeOutputMaterial", name="RV_output_cycles", target="CYCLES")
+    w.feed(out_c.inputs["Surface"], invisible.outputs[0])
+    out_e.is_active_output = True
+    out_c.is_active_output = True
+    names.tag(material)

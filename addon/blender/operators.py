@@ -1,0 +1,84 @@
+"""Operators: Setup, Remove, Bake. Problems are reported naming the object, never raised."""
+import bpy
+from bpy.props import IntProperty, StringProperty
+
+from . import bake, scene_setup
+
+
+def _report_all(op, reports):
+    for level, msg in reports:
+        op.report({level}, msg)
+
+
+class RAYVOLUME_OT_setup(bpy.types.Operator):
+    """Build ray-volumes for the visible Volume objects and composite them in Eevee"""
+    bl_idname = "rayvolume.setup"
+    bl_label = "Set Up Ray-Volumes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        reports = scene_setup.setup(context.scene, context.evaluated_depsgraph_get())
+        if not context.scene.rayvolume.is_setup:
+            _report_all(self, reports)
+            return {"CANCELLED"}
+        # Some volumes were set up: per-object problems are warnings, not a failed operator.
+        _report_all(self, [("WARNING" if lvl == "ERROR" else lvl, m) for lvl, m in reports])
+        s = context.scene.rayvolume
+        self.report({"INFO"}, f"ray-volumes set up: {s.voxels_built} of {s.voxels_total} voxels built")
+        return {"FINISHED"}
+
+
+class RAYVOLUME_OT_remove(bpy.types.Operator):
+    """Remove everything the add-on created and restore the materials"""
+    bl_idname = "rayvolume.remove"
+    bl_label = "Remove Ray-Volumes"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        scene_setup.remove(context.scene)
+        return {"FINISHED"}
+
+
+class RAYVOLUME_OT_bake(bpy.types.Operator):
+    """Write the ray-volume images of a frame range as EXR and switch to the baked sequence"""
+    bl_idname = "rayvolume.bake"
+    bl_label = "Bake Ray-Volumes"
+    bl_options = {"REGISTER"}
+
+    frame_start: IntProperty(name="Start", default=-1, description="-1: the scene's start")
+    frame_end: IntProperty(name="End", default=-1, description="-1: the scene's end")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", default="")
+
+    def execute(self, context):
+        scene = context.scene
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        folder = self.directory or scene.rayvolume.cache_directory
+        if end < start:
+            self.report({"ERROR"}, f"bake: frame_end {end} is before frame_start {start}")
+            return {"CANCELLED"}
+        if not scene.rayvolume.is_setup:
+            reports = scene_setup.setup(scene, context.evaluated_depsgraph_get())
+            _report_all(self, reports)
+            if not scene.rayvolume.is_setup:
+                return {"CANCELLED"}
+        try:
+            written = bake.bake(context, start, end, folder)
+        except (OSError, RuntimeError) as e:
+            self.report({"ERROR"}, f"bake failed: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"baked {written} images to {bpy.path.abspath(folder)}")
+        return {"FINISHED"}
+
+
+CLASSES = (RAYVOLUME_OT_setup, RAYVOLUME_OT_remove, RAYVOLUME_OT_bake)
+
+
+def register():
+    for c in CLASSES:
+        bpy.utils.register_class(c)
+
+
+def unregister():
+    for c in reversed(CLASSES):
+        bpy.utils.unregister_class(c)

@@ -1,0 +1,64 @@
+"""Settings: scene.rayvolume (PropertyGroup), with per-volume overrides on object.rayvolume."""
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty, PointerProperty
+
+INTERPOLATIONS = [("LINEAR", "Linear", "Linear interpolation on the previous shell (fast)"),
+                  ("CUBIC", "Cubic", "Cubic interpolation with a limiter (less light diffusion)")]
+
+
+def _subgrid_ok(self, context):
+    # The core accepts 1 or 3 only; snap 2 to 3 rather than fail later in a handler.
+    if self.subgrid == 2:
+        self.subgrid = 3
+
+
+class RV_PG_volume_settings(bpy.types.PropertyGroup):
+    use_override: BoolProperty(name="Override Scene Settings", default=False)
+    enabled: BoolProperty(name="Use Ray-Volume", default=True,
+                          description="Build a ray-volume for this Volume object")
+    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="LINEAR")
+    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
+
+
+class RV_PG_scene_settings(bpy.types.PropertyGroup):
+    enabled: BoolProperty(name="Per-Frame Updates", default=True,
+                          description="Rebuild the ray-volumes when the camera, frame or material changes")
+    is_setup: BoolProperty(name="Set Up", default=False, options={"HIDDEN"})
+    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="LINEAR")
+    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
+                         description="1, or 3 for the paper's 3x denser shell lattice")
+    use_culling: BoolProperty(name="Cull to View", default=True,
+                              description="Build only the part of the volume inside the camera's view")
+    threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
+    cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
+    # Last build, shown in the panel (seconds).
+    time_read: FloatProperty(name="Reading", default=0.0, options={"SKIP_SAVE"})
+    time_core: FloatProperty(name="Core", default=0.0, options={"SKIP_SAVE"})
+    time_upload: FloatProperty(name="Upload", default=0.0, options={"SKIP_SAVE"})
+    voxels_built: IntProperty(name="Voxels Built", default=0, options={"SKIP_SAVE"})
+    voxels_total: IntProperty(name="Voxels Total", default=0, options={"SKIP_SAVE"})
+
+
+CLASSES = (RV_PG_volume_settings, RV_PG_scene_settings)
+
+
+def register():
+    for c in CLASSES:
+        bpy.utils.register_class(c)
+    bpy.types.Scene.rayvolume = PointerProperty(type=RV_PG_scene_settings)
+    bpy.types.Object.rayvolume = PointerProperty(type=RV_PG_volume_settings)
+
+
+def unregister():
+    del bpy.types.Object.rayvolume
+    del bpy.types.Scene.rayvolume
+    for c in reversed(CLASSES):
+        bpy.utils.unregister_class(c)
+
+
+def effective(scene, obj):
+    """(interpolation 'linear'|'cubic', subgrid, enabled) for one volume."""
+    s = scene.rayvolume
+    o = obj.rayvolume
+    src = o if o.use_override else s
+    return src.interpolation.lower(), (3 if src.subgrid >= 2 else 1), o.enabled

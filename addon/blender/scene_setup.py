@@ -1,0 +1,199 @@
+"""Set up, refresh and remove the ray-volume of every visible Volume object of a scene."""
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from ..logic import camera_math
+from . import names, node_groups, volume_update, wrap_materials
+
+last_errors = []     # from handler runs (no operator to report to); shown in the panel
+
+
+def _collection(scene):
+    coll = bpy.data.collections.get(names.COLLECTION)
+    if coll is None:
+        coll = names.tag(bpy.data.collections.new(names.COLLECTION))
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def _image(obj):
+    name = names.per_volume("atlas", obj.name)
+    img = bpy.data.images.get(name)
+    if img is None:
+        img = bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True)
+        names.tag(img)
+    # Data, not colour: float, no colour transform, alpha separate, full 32-bit on the GPU.
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.use_half_precision = False
+    return img
+
+
+def _hull(scene, obj, sampler):
+    name = names.per_volume("hull", obj.name)
+    mesh = bpy.data.meshes.get(name)
+    if mesh is None:
+        mesh = names.tag(bpy.data.meshes.new(name))
+        mesh.from_pydata([(0.0, 0.0, 0.0)] * 8, [], camera_math.HULL_FACES)
+        mesh.attributes.new(node_groups.HULL_INDEX_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    mat = bpy.data.materials.get(name)
+    if mat is None:
+        mat = names.tag(bpy.data.materials.new(name))
+    if not mat.use_nodes:  # always on in Blender 5, needed on 4.2
+        mat.use_nodes = True
+    if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4:
+        node_groups.build_hull_tree(mat, sampler)
+    # BLENDED with back faces: the far side of the hull carries C(z_e) and t(z_e) (METHOD.md 4).
+    mat.surface_render_method = "BLENDED"
+    mat.use_backface_culling = False
+    mat.show_transparent_back = True
+    if not mesh.materials:
+        mesh.materials.append(mat)
+    hull = bpy.data.objects.get(name)
+    if hull is None:
+        hull = names.tag(bpy.data.objects.new(name, mesh))
+    hull[names.SOURCE_KEY] = obj.name
+    hull.parent = obj
+    hull.matrix_parent_inverse.identity()
+    hull.hide_select = True
+    coll = _collection(scene)
+    if hull.name not in coll.objects:
+        coll.objects.link(hull)
+    return hull
+
+
+def _world_box(obj):
+    pts = np.array([(obj.matrix_world @ Vector(c))[:] for c in obj.bound_box])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def _wrap_meshes(scene, obj, composite, corners_object, reports):
+    m = camera_math.as_matrix(obj.matrix_world)
+    cw = (m @ np.c_[corners_object, np.ones(len(corners_object))].T).T[:, :3]
+    vmin, vmax = cw.min(axis=0), cw.max(axis=0)
+    for o in scene.objects:
+        if o.type != "MESH" or names.tagged(o) or not o.visible_get():
+            continue
+        bmin, bmax = _world_box(o)
+        if not camera_math.boxes_overlap(vmin, vmax, bmin, bmax):
+            continue
+        for slot in o.material_slots:
+            mat = slot.material
+            if mat is None or names.tagged(mat):
+                continue
+            if wrap_materials.is_wrapped(mat):
+                grp = mat.node_tree.nodes.get(names.PREFIX + "composite") if mat.node_tree else None
+                if grp is not None and grp.node_tree is not composite:
+                    reports.append(("WARNING", f"{o.name}: material '{mat.name}' is already composited "
+                                               "with another volume; only that one is shown on it"))
+                continue
+            ok, warn = wrap_materials.wrap_surface(mat, composite)
+            if warn:
+                reports.append(("WARNING", f"{o.name}: {warn}"))
+
+
+def candidate_volumes(scene):
+    return [o for o in scene.objects if o.type == "VOLUME" and o.visible_get()
+            and o.rayvolume.enabled and not names.tagged(o)]
+
+
+def _record_stats(scene, stats):
+    s = scene.rayvolume
+    s.time_read = sum(x["read"] for x in stats)
+    s.time_core = sum(x["core"] for x in stats)
+    s.time_upload = sum(x["upload"] for x in stats)
+    s.voxels_built = sum(x["built"] for x in stats)
+    s.voxels_total = sum(x["total"] for x in stats)
+
+
+def setup(scene, depsgraph):
+    """-> list of (level, message). Idempotent: a second run changes nothing more."""
+    reports = []
+    if volume_update.active_camera(scene) is None:
+        return [("ERROR", f"scene '{scene.name}' has no camera: nothing set up")]
+    volumes = candidate_volumes(scene)
+    if not volumes:
+        return [("WARNING", "no visible Volume object in the scene")]
+    stats = []
+    for obj in volumes:
+        try:
+            image = _image(obj)
+            sampler = node_groups.sampler_group(obj, image)
+            composite = node_groups.composite_group(obj, sampler)
+            hull = _hull(scene, obj, sampler)
+            st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
+        except volume_update.VolumeError as e:
+            reports.append(("ERROR", str(e)))
+            _remove_volume(obj.name)
+            continue
+        stats.append(st)
+        reports.extend(("WARNING", w) for w in st["warnings"])
+        mat = volume_update.volume_material(obj)
+        wrap_materials.hide_from_eevee(mat)
+        _wrap_meshes(scene, obj, composite, st["corners"], reports)
+    if stats:
+        scene.rayvolume.is_setup = True
+        _record_stats(scene, stats)
+    return reports
+
+
+def _parts(volume_name):
+    for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
+                       ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
+                       ("atlas", bpy.data.images)):
+        db = coll.get(names.per_volume(kind, volume_name))
+        if db is not None and names.tagged(db):
+            yield coll, db
+
+
+def _remove_volume(volume_name):
+    for coll, db in list(_parts(volume_name)):
+        coll.remove(db)
+    volume_update.forget(volume_name)
+
+
+def hulls(scene):
+    return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
+
+
+def refresh(scene, depsgraph, force=False):
+    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt."""
+    stats = []
+    errors = []
+    for hull in hulls(scene):
+        obj = scene.objects.get(hull[names.SOURCE_KEY])
+        image = bpy.data.images.get(names.per_volume("atlas", hull[names.SOURCE_KEY]))
+        sampler = bpy.data.node_groups.get(names.per_volume("sampler", hull[names.SOURCE_KEY]))
+        if obj is None or image is None or sampler is None:
+            continue
+        try:
+            st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
+        except volume_update.VolumeError as e:
+            errors.append(str(e))
+            continue
+        if st is not None:
+            stats.append(st)
+    if errors:
+        last_errors[:] = errors
+        for e in errors:
+            print("rayvolume:", e)
+    if stats:
+        _record_stats(scene, stats)
+    return len(stats)
+
+
+def remove(scene):
+    """Restore the scene exactly: unwrap materials, delete everything tagged as ours."""
+    for mat in bpy.data.materials:
+        if wrap_materials.is_wrapped(mat):
+            wrap_materials.unwrap(mat)
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
+                 bpy.data.images, bpy.data.collections, bpy.data.actions):
+        for db in [d for d in coll if names.tagged(d)]:
+            coll.remove(db)
+    if scene.rayvolume.is_setup:
+        scene.rayvolume.is_setup = False
+    volume_update.forget()
+    last_errors.clear()

@@ -1,0 +1,200 @@
+"""Per volume: inputs -> ray-volume -> atlas pixels, sampler constants, hull vertices.
+
+Runs from the operators and from frame/render handlers, so it never creates datablocks; it only
+writes into the image, node group and mesh that setup created. A hash of its inputs (camera,
+volume transform, frame's data, material description, settings) skips unchanged frames.
+"""
+import json
+import os
+import time
+
+import bpy
+import numpy as np
+
+from ..logic import atlas, camera_math, core_call, frustum, material_eval
+from . import grids_read, material_read, names, node_groups, props
+
+_last_key = {}      # volume object name -> inputs key of the last build (runtime only)
+_grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
+build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
+
+
+class VolumeError(Exception):
+    """A problem with one volume object; the message names it."""
+
+
+def forget(name=None):
+    for d in (_last_key, _grid_cache):
+        if name is None:
+            d.clear()
+        else:
+            d.pop(name, None)
+
+
+def volume_material(obj):
+    mats = [s.material for s in obj.material_slots if s.material is not None]
+    if not mats and obj.data.materials:
+        mats = [m for m in obj.data.materials if m is not None]
+    return mats[0] if mats else None
+
+
+def _matrix_key(m):
+    return tuple(round(float(m[r][c]), 9) for r in range(4) for c in range(4))
+
+
+def _data_key(obj, depsgraph):
+    grids = obj.evaluated_get(depsgraph).data.grids
+    if any(m.show_render or m.show_viewport for m in obj.modifiers) or not obj.data.filepath:
+        # Procedural: anything in the depsgraph may change it; key on the frame and modifiers.
+        return ("procedural", depsgraph.scene.frame_current,
+                tuple((m.name, m.type) for m in obj.modifiers))
+    path = grids.frame_filepath or obj.data.filepath
+    path = bpy.path.abspath(path, library=obj.data.library)
+    try:
+        mtime = os.path.getmtime(path)
+    except OSError:
+        mtime = None
+    return ("file", path, mtime)
+
+
+def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
+    cam = camera.evaluated_get(depsgraph)
+    interp, sub, _ = props.effective(scene, obj)
+    return (
+        _matrix_key(cam.matrix_world), cam.data.type, round(cam.data.clip_start, 9), round(cam.data.clip_end, 6),
+        _matrix_key(obj.evaluated_get(depsgraph).matrix_world),
+        data_key,
+        json.dumps(desc, sort_keys=True),
+        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling,
+        tuple(round(float(x), 6) for v in cam.data.view_frame(scene=scene) for x in v),
+    )
+
+
+def _read_and_evaluate(obj, depsgraph, desc, data_key):
+    cached = _grid_cache.get(obj.name)
+    desc_key = json.dumps(desc, sort_keys=True)
+    if cached is not None and cached[0] == (data_key, desc_key):
+        return cached[1:], 0.0
+    t0 = time.perf_counter()
+    needed = material_eval.required_grids(desc)
+    try:
+        data = grids_read.read(obj, depsgraph, needed)
+    except grids_read.GridReadError as e:
+        raise VolumeError(str(e)) from None
+    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"])
+    warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
+    _grid_cache[obj.name] = ((data_key, desc_key), data, ext, emi, warn)
+    return (data, ext, emi, warn), time.perf_counter() - t0
+
+
+def active_camera(scene):
+    """The camera for the current frame. Markers bound to cameras decide it (Blender switches
+    scene.camera from them only after the frame-change handlers have run)."""
+    bound = sorted((m.frame, m.camera.name) for m in scene.timeline_markers if m.camera is not None)
+    if not bound:
+        return scene.camera
+    frame = scene.frame_current
+    name = bound[0][1]
+    for f, n in bound:
+        if f <= frame:
+            name = n
+    return scene.objects.get(name, scene.camera)
+
+
+def _update_hull(mesh, corners_object, corners_index):
+    """Hull vertices (volume object space) and their array-index attribute, only if changed."""
+    new = corners_object.astype(np.float32).ravel()
+    old = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", old)
+    attr = mesh.attributes.get(node_groups.HULL_INDEX_ATTRIBUTE)
+    idx = corners_index.astype(np.float32).ravel()
+    old_idx = np.empty(len(idx), dtype=np.float32)
+    if attr is not None:
+        attr.data.foreach_get("vector", old_idx)
+    if old.shape == new.shape and np.array_equal(old, new) and attr is not None \
+            and np.array_equal(old_idx, idx):
+        return
+    mesh.vertices.foreach_set("co", new)
+    if attr is not None:
+        attr.data.foreach_set("vector", idx)
+    mesh.update()
+
+
+def _build(scene, obj, cam, ext, emi, shape, a2w):
+    """The core call on the part of the grid the camera sees. -> (color, trans, voxels built)."""
+    ortho = cam.data.type == "ORTHO"
+    view = camera_math.view_in_index_space(a2w, cam.matrix_world, ortho)
+    interp, sub, _ = props.effective(scene, obj)
+    box = ((0, 0, 0), tuple(n - 1 for n in shape))
+    if scene.rayvolume.use_culling:
+        a2cam = np.linalg.inv(camera_math.as_matrix(cam.matrix_world)) @ a2w
+        frame = [tuple(v) for v in cam.data.view_frame(scene=scene)]
+        box = frustum.visible_box(shape, a2cam, frame, ortho, cam.data.clip_start, cam.data.clip_end)
+    empty_c = lambda: np.zeros(shape + (3,), dtype=np.float32)  # noqa: E731
+    empty_t = lambda: np.ones(shape, dtype=np.float32)  # noqa: E731
+    if box is None:     # nothing of the volume is in view
+        return empty_c(), empty_t(), 0
+    lo, hi = box
+    sl = tuple(slice(a, b + 1) for a, b in zip(lo, hi))
+    full = tuple(b - a + 1 for a, b in zip(lo, hi)) == tuple(shape)
+    if "eye" in view:
+        view["eye"] = view["eye"] - np.asarray(lo, dtype=np.float64)
+    try:
+        c, t = core_call.build(ext if full else np.ascontiguousarray(ext[sl]),
+                               emi if full else np.ascontiguousarray(emi[sl]), view,
+                               interpolation=interp, subgrid=sub, threads=scene.rayvolume.threads,
+                               clip_start=cam.data.clip_start, clip_end=cam.data.clip_end)
+    except (ValueError, TypeError) as e:
+        raise VolumeError(f"{obj.name}: the ray-volume build failed: {e}") from None
+    if full:
+        return c, t, int(np.prod(shape))
+    color, trans = empty_c(), empty_t()     # outside the view: never seen, stored as empty
+    color[sl] = c
+    trans[sl] = t
+    return color, trans, int(np.prod(c.shape[:3]))
+
+
+def update(scene, depsgraph, obj, hull, image, sampler, force=False):
+    """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
+    camera = active_camera(scene)
+    if camera is None:
+        raise VolumeError(f"{obj.name}: the scene has no camera")
+    mat = volume_material(obj)
+    if mat is None:
+        raise VolumeError(f"{obj.name}: the volume has no material")
+    desc, warn0 = material_read.describe(mat, "CYCLES")
+    if desc is None:
+        raise VolumeError(f"{obj.name}: " + "; ".join(warn0))
+    data_key = _data_key(obj, depsgraph)
+    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key)
+    if not force and _last_key.get(obj.name) == key:
+        return None
+    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key)
+    warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
+
+    t0 = time.perf_counter()
+    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
+    a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
+    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)
+    t_core = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    layout = atlas.layout_for(data["shape"])
+    pixels = atlas.pack(color, trans, layout)
+    if tuple(image.size) != (layout.width, layout.height):
+        image.scale(layout.width, layout.height)
+    image.pixels.foreach_set(pixels.ravel())
+    image.update()
+    composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
+    if composite is not None:
+        node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
+    corners = camera_math.hull_corners(data["shape"], a2o)
+    if hull is not None:
+        _update_hull(hull.data, corners, camera_math.hull_corners(data["shape"], np.eye(4)))
+    t_upload = time.perf_counter() - t0
+    _last_key[obj.name] = key
+    global build_count
+    build_count += 1
+    return {"read": t_read, "core": t_core, "upload": t_upload, "built": built,
+            "total": int(np.prod(data["shape"])),
+            "warnings": warn, "shape": data["shape"], "corners": corners}

@@ -1,0 +1,327 @@
+"""Volume material (as a plain graph description) -> extinction and emission per voxel.
+
+The Blender layer turns a node tree into a plain description (see `describe` in
+blender/material_read.py):
+
+    {"output": NODE_NAME,
+     "nodes": {NAME: {"type": bl_idname, "props": {...},
+                      "inputs": {IDENTIFIER: {"value": v} | {"link": [NODE_NAME, OUTPUT_IDENTIFIER]}}}}}
+
+and this module evaluates it over numpy grids following Cycles' definitions (checked against its
+OSL shaders), so the ray-volume matches what Cycles renders. Scattering is treated as absorption
+(no in-scattered light); unsupported nodes give a warning naming them and evaluate to their
+inputs' defaults / zero.
+"""
+import numpy as np
+
+from . import blackbody
+
+LUMINANCE = blackbody.LUMINANCE
+SCATTER_NOTE = "scattering is approximated as absorption (no in-scattered light)"
+
+# Principled Volume defaults that matter when an input is missing from the description.
+_ATTRIBUTE_SOCKETS = {"ShaderNodeVolumePrincipled": ("Density Attribute", "Color Attribute",
+                                                     "Temperature Attribute")}
+_VOLUME_INFO = {"Color": "color", "Density": "density", "Flame": "flame", "Temperature": "temperature"}
+
+
+def reachable(desc):
+    """Names of the nodes feeding the output's Volume socket."""
+    seen, stack = set(), [desc["output"]]
+    while stack:
+        name = stack.pop()
+        if name in seen or name not in desc["nodes"]:
+            continue
+        seen.add(name)
+        node = desc["nodes"][name]
+        for ident, inp in node["inputs"].items():
+            if name == desc["output"] and ident != "Volume":
+                continue
+            if "link" in inp:
+                stack.append(inp["link"][0])
+    return seen
+
+
+def required_grids(desc):
+    """Grid names the material reads (so only those are loaded from disk)."""
+    names = set()
+    for name in reachable(desc):
+        node = desc["nodes"][name]
+        t = node["type"]
+        if t == "ShaderNodeAttribute":
+            names.add(node["props"].get("attribute_name", ""))
+        elif t == "ShaderNodeVolumeInfo":
+            names.update(_VOLUME_INFO.values())
+        elif t == "ShaderNodeVolumePrincipled":
+            for ident in _ATTRIBUTE_SOCKETS[t]:
+                inp = node["inputs"].get(ident, {})
+                if "link" not in inp and inp.get("value"):
+                    names.add(inp["value"])
+    names.discard("")
+    return names
+
+
+def _to_float(kind, v):
+    if kind == "color":
+        return v @ LUMINANCE
+    if kind == "vector":
+        return v.mean(axis=-1)
+    return v
+
+
+def _to_color(kind, v):
+    if kind == "float":
+        return np.repeat(np.asarray(v, dtype=np.float64)[..., None], 3, axis=-1)
+    return v
+
+
+_MATH = {
+    "ADD": lambda a, b, c: a + b, "SUBTRACT": lambda a, b, c: a - b,
+    "MULTIPLY": lambda a, b, c: a * b,
+    "DIVIDE": lambda a, b, c: np.divide(a, b, out=np.zeros(np.broadcast(a, b).shape), where=b != 0),
+    "MULTIPLY_ADD": lambda a, b, c: a * b + c,
+    "POWER": lambda a, b, c: np.where(a >= 0, np.power(np.abs(a), b), 0.0),
+    "MINIMUM": lambda a, b, c: np.minimum(a, b), "MAXIMUM": lambda a, b, c: np.maximum(a, b),
+    "ABSOLUTE": lambda a, b, c: np.abs(a), "SQRT": lambda a, b, c: np.sqrt(np.maximum(a, 0)),
+    "EXPONENT": lambda a, b, c: np.exp(a),
+    "LESS_THAN": lambda a, b, c: (a < b).astype(np.float64),
+    "GREATER_THAN": lambda a, b, c: (a > b).astype(np.float64),
+    "SIGN": lambda a, b, c: np.sign(a), "FLOOR": lambda a, b, c: np.floor(a),
+    "CEIL": lambda a, b, c: np.ceil(a),
+}
+
+
+class _Evaluator:
+    def __init__(self, desc, grids, shape):
+        self.desc, self.grids, self.shape = desc, grids, shape
+        self.memo = {}
+        self.warnings = []
+        self.zero = np.zeros(shape)
+
+    def warn(self, text):
+        if text not in self.warnings:
+            self.warnings.append(text)
+
+    def grid(self, name, who):
+        g = self.grids.get(name)
+        if g is None:
+            self.warn(f"node '{who}': grid '{name}' not found in the volume, read as 0")
+        return g
+
+    # -- inputs ---------------------------------------------------------------------------
+    def input(self, node_name, ident, want):
+        node = self.desc["nodes"][node_name]
+        inp = node["inputs"].get(ident)
+        if inp is None:
+            return None
+        if "link" in inp:
+            kind, v = self.output(*inp["link"])
+        else:
+            v = inp["value"]
+            if isinstance(v, str):
+                return v
+            v = np.asarray(v, dtype=np.float64)
+            kind = "float" if v.ndim == 0 else ("color" if v.shape[-1] in (3, 4) else "vector")
+            if kind == "color":
+                v = v[:3]
+        if want == "shader":
+            return v if kind == "shader" else None
+        if kind == "shader":
+            self.warn(f"node '{node_name}': a shader is linked to a value socket, read as 0")
+            return 0.0 if want == "float" else np.zeros(3)
+        return _to_float(kind, v) if want == "float" else _to_color(kind, v)
+
+    def value(self, node_name, ident, want, default):
+        v = self.input(node_name, ident, want)
+        return default if v is None else v
+
+    # -- outputs ---------------------------------------------------------------------------
+    def output(self, node_name, out_ident):
+        key = (node_name, out_ident)
+        if key not in self.memo:
+            self.memo[key] = self._eval(node_name, out_ident)
+        return self.memo[key]
+
+    def shader(self, ext=0.0, emi=0.0):
+        """('shader', (extinction RGB, emission RGB)), both broadcast to shape + (3,)."""
+        full = self.shape + (3,)
+
+        def as3(x):
+            # float32 like the grids: per-voxel work here is part of the per-frame budget.
+            x = np.asarray(x, dtype=np.float32)
+            if x.ndim == len(self.shape):      # a scalar field is grey
+                x = x[..., None]
+            return np.broadcast_to(x, full)
+        return "shader", (as3(ext), as3(emi))
+
+    @staticmethod
+    def tinted(colour, field):
+        """colour (3,) times a scalar field; stays a scalar (grey) field when the colour is grey,
+        so grey media never expand to three channels."""
+        c = np.asarray(colour, dtype=np.float32).reshape(-1)[:3]
+        f = np.asarray(field, dtype=np.float32)
+        if c[0] == c[1] == c[2]:
+            return f * c[0]
+        return f[..., None] * c
+
+    def lazy(self, fn, x, y):
+        """fn(x, y) on (..., 3) arrays, keeping channel-broadcast (grey) arrays unexpanded."""
+        if x.strides[-1] == 0 and y.strides[-1] == 0:
+            r = fn(x[..., :1], y[..., :1])
+            return np.broadcast_to(r, np.broadcast_shapes(r.shape[:-1] + (3,), self.shape + (3,)))
+        return fn(x, y)
+
+    def _eval(self, name, out):
+        node = self.desc["nodes"][name]
+        t = node["type"]
+        p = node["props"]
+        V = self.value
+        if t == "NodeReroute":
+            link = node["inputs"].get("Input", {}).get("link")
+            return self.output(*link) if link else ("float", 0.0)
+        if t == "ShaderNodeValue":
+            return "float", float(p.get("value", 0.0))
+        if t == "ShaderNodeRGB":
+            return "color", np.asarray(p.get("color", (0, 0, 0)), np.float64)[:3]
+        if t == "ShaderNodeAttribute":
+            g = self.grid(p.get("attribute_name", ""), name)
+            if g is None:
+                g = self.zero
+            if out == "Fac":
+                return "float", g if g.ndim == 3 else g @ LUMINANCE
+            if out in ("Color", "Vector"):
+                return ("color" if out == "Color" else "vector"), (_to_color("float", g) if g.ndim == 3 else g)
+            return "float", np.ones(self.shape)  # Alpha
+        if t == "ShaderNodeVolumeInfo":
+            g = self.grids.get(_VOLUME_INFO.get(out, ""))
+            if g is None:
+                return ("color" if out == "Color" else "float"), 0.0
+            return ("color", _to_color("float", g) if g.ndim == 3 else g) if out == "Color" else \
+                ("float", g if g.ndim == 3 else g @ LUMINANCE)
+        if t == "ShaderNodeMath":
+            op = p.get("operation", "ADD")
+            a = V(name, "Value", "float", 0.5)
+            b = V(name, "Value_001", "float", 0.5)
+            c = V(name, "Value_002", "float", 0.5)
+            fn = _MATH.get(op)
+            if fn is None:
+                self.warn(f"node '{name}': Math operation {op} not supported, read as its first input")
+                r = a
+            else:
+                r = fn(*(np.asarray(x, np.float32) for x in (a, b, c)))
+            if p.get("use_clamp"):
+                r = np.clip(r, 0.0, 1.0)
+            return "float", r
+        if t == "ShaderNodeBlackbody":
+            return "color", blackbody.normalised_rgb(V(name, "Temperature", "float", 1500.0))
+        if t == "ShaderNodeVolumeAbsorption":
+            col = V(name, "Color", "color", np.full(3, 0.8))
+            dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)
+            if np.ndim(col) == 1:
+                return self.shader(self.tinted(np.maximum(1.0 - col, 0.0), dens))
+            return self.shader(np.maximum(1.0 - np.asarray(col), 0.0) * np.asarray(dens)[..., None])
+        if t == "ShaderNodeVolumeScatter":
+            self.warn(f"node '{name}': {SCATTER_NOTE}")
+            col = V(name, "Color", "color", np.full(3, 0.8))
+            dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)
+            if np.ndim(col) == 1:
+                return self.shader(self.tinted(np.maximum(col, 0.0), dens))
+            return self.shader(np.maximum(np.asarray(col), 0.0) * np.asarray(dens)[..., None])
+        if t == "ShaderNodeEmission":
+            col = V(name, "Color", "color", np.ones(3))
+            s = V(name, "Strength", "float", 1.0)
+            return self.shader(0.0, np.asarray(col) * np.asarray(s)[..., None])
+        if t == "ShaderNodeVolumePrincipled":
+            return self._principled(name)
+        if t == "ShaderNodeAddShader":
+            a = self.input(name, "Shader", "shader")
+            b = self.input(name, "Shader_001", "shader")
+            z = self.shader()[1]
+            a, b = a or z, b or z
+            return "shader", (self.lazy(np.add, a[0], b[0]), self.lazy(np.add, a[1], b[1]))
+        if t == "ShaderNodeMixShader":
+            f = np.clip(V(name, "Fac", "float", 0.5), 0.0, 1.0)
+            f = np.asarray(f)[..., None]
+            a = self.input(name, "Shader", "shader")
+            b = self.input(name, "Shader_001", "shader")
+            z = self.shader()[1]
+            a, b = a or z, b or z
+            f = np.float32(f) if np.ndim(f) == 1 else f.astype(np.float32)
+            mix = lambda x, y: x * (1 - f) + y * f  # noqa: E731
+            return "shader", (self.lazy(mix, a[0], b[0]), self.lazy(mix, a[1], b[1]))
+        self.warn(f"node '{name}' ({t}) is not supported by the ray-volume; it is read as 0")
+        return ("shader", self.shader()[1]) if out in ("Volume", "BSDF", "Emission", "Shader") \
+            else ("float", 0.0)
+
+    def _principled(self, name):
+        V = self.value
+        dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)
+        dattr = V(name, "Density Attribute", "str", "density")
+        if dattr:
+            g = self.grids.get(dattr)
+            if g is None:
+                self.warn(f"node '{name}': density grid '{dattr}' not found, density left uniform")
+            else:
+                dens = np.maximum(dens * (g if g.ndim == 3 else g @ LUMINANCE), 0.0)
+        scatter = np.asarray(V(name, "Color", "color", np.full(3, 0.5)), np.float64)
+        cattr = V(name, "Color Attribute", "str", "")
+        if cattr and cattr in self.grids:
+            g = self.grids[cattr]
+            scatter = scatter * (_to_color("float", g) if g.ndim == 3 else g)
+        absorb_col = np.sqrt(np.maximum(V(name, "Absorption Color", "color", np.zeros(3)), 0.0))
+        absorb = np.maximum(1.0 - scatter, 0.0) * np.maximum(1.0 - absorb_col, 0.0)
+        if np.any(np.asarray(scatter) * np.max(dens) > 1e-5):
+            self.warn(f"node '{name}': {SCATTER_NOTE}")
+        if np.ndim(scatter) == 1:
+            ext = self.tinted(scatter + absorb, dens)
+        else:
+            ext = (scatter + absorb) * np.asarray(dens)[..., None]
+        es = np.maximum(V(name, "Emission Strength", "float", 0.0), 0.0)
+        emi = np.asarray(es)[..., None] * np.asarray(V(name, "Emission Color", "color", np.ones(3)))
+        bi = np.asarray(V(name, "Blackbody Intensity", "float", 0.0), np.float64)
+        if np.any(bi > 1e-3):
+            temp = np.asarray(V(name, "Temperature", "float", 1000.0), np.float64)
+            tattr = V(name, "Temperature Attribute", "str", "temperature")
+            if tattr:
+                g = self.grids.get(tattr)
+                if g is None:
+                    self.warn(f"node '{name}': temperature grid '{tattr}' not found")
+                else:
+                    temp = temp * np.maximum(g if g.ndim == 3 else g @ LUMINANCE, 0.0)
+            temp = np.maximum(temp, 0.0)
+            # Cycles: intensity = sigma * mix(1, T^4, blackbody_intensity), colour luminance 1.
+            intensity = 1.80493573e-14 * (1.0 + bi * (temp ** 4 - 1.0))
+            intensity = np.where(bi > 1e-3, intensity, 0.0)
+            tint = np.asarray(V(name, "Blackbody Tint", "color", np.ones(3)))
+            bb = blackbody.normalised_rgb(temp) * tint * np.asarray(intensity)[..., None]
+            emi = emi + np.where(np.asarray(intensity)[..., None] > 1e-5, bb, 0.0)
+        return self.shader(ext, emi)
+
+
+def evaluate(desc, grids, shape):
+    """-> (extinction float32 (shape), emission float32 (shape+(3,)), coloured, warnings).
+
+    extinction is the luminance-weighted grey of Cycles' RGB extinction; `coloured` says
+    whether the RGB extinction differed between channels (the core takes one channel)."""
+    ev = _Evaluator(desc, grids, tuple(shape))
+    v = ev.input(desc["output"], "Volume", "shader")
+    if v is None:
+        ext_rgb = np.zeros(tuple(shape) + (3,))
+        emi = np.zeros(tuple(shape) + (3,))
+    else:
+        ext_rgb, emi = v
+    full = tuple(shape) + (3,)
+    ext_rgb = np.broadcast_to(np.asarray(ext_rgb, dtype=np.float32), full)
+    emi = np.maximum(np.broadcast_to(np.asarray(emi, dtype=np.float32), full), np.float32(0.0))
+    if ext_rgb.strides[-1] == 0:      # grey by construction: no per-channel check needed
+        ext = np.maximum(ext_rgb[..., 0], np.float32(0.0))
+        coloured = False
+    else:
+        ext_rgb = np.maximum(ext_rgb, np.float32(0.0))
+        r, g, b = ext_rgb[..., 0], ext_rgb[..., 1], ext_rgb[..., 2]
+        coloured = not (np.array_equal(r, g) and np.array_equal(g, b))
+        ext = ext_rgb @ LUMINANCE.astype(np.float32) if coloured else r
+    if coloured:
+        ev.warn("coloured absorption is approximated by its grey (luminance) value")
+    return (np.ascontiguousarray(ext, dtype=np.float32), np.ascontiguousarray(emi, dtype=np.float32),
+            coloured, ev.warnings)

@@ -1,0 +1,1 @@
+"""Builders for the sample scenes: procedural fields (numpy), .vdb writing, bpy scene parts, scenes."""

@@ -1,0 +1,189 @@
+"""Tiny procedural test scenes: numpy -> openvdb grid -> .vdb -> Volume object."""
+import math
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+
+def openvdb():
+    bpy.utils.expose_bundled_modules()
+    import openvdb as ov
+    return ov
+
+
+def write_vdb(path, grids, voxel_size=0.1, ijk=(0, 0, 0)):
+    """grids: {name: float32 (nx,ny,nz) array}; voxel (i,j,k) centre at voxel_size*(ijk+(i,j,k))."""
+    ov = openvdb()
+    out = []
+    for name, arr in grids.items():
+        g = ov.FloatGrid()
+        g.copyFromArray(np.ascontiguousarray(arr, dtype=np.float32), ijk=ijk, tolerance=0.0)
+        g.name = name
+        g.transform = ov.createLinearTransform(voxelSize=voxel_size)
+        out.append(g)
+    ov.write(str(path), grids=out)
+    return str(path)
+
+
+def ball(n=24, radius=0.45, soft=0.15, value=1.0):
+    x = (np.arange(n) + 0.5) / n - 0.5
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    r = np.sqrt(X * X + Y * Y + Z * Z)
+    return (value * np.clip((radius - r) / soft, 0.0, 1.0)).astype(np.float32)
+
+
+def slab(shape=(24, 24, 24), value=1.0):
+    a = np.full(shape, value, dtype=np.float32)
+    return a
+
+
+def volume_object(path, name="Fog", material=None, location=(0, 0, 0)):
+    vol = bpy.data.volumes.new(name)
+    vol.filepath = path
+    ob = bpy.data.objects.new(name, vol)
+    bpy.context.scene.collection.objects.link(ob)
+    ob.location = location
+    if material is not None:
+        vol.materials.append(material)
+    return ob
+
+
+def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=1.0,
+                 attribute="density"):
+    """Volume Absorption (black) + Emission, both scaled by the density grid: emission-absorption."""
+    m = bpy.data.materials.new(name)
+    if not m.use_nodes:  # deprecated in 5.x (always on), needed on 4.2
+        m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = attribute
+    attr.attribute_type = "GEOMETRY"
+    mul = nt.nodes.new("ShaderNodeMath")
+    mul.operation = "MULTIPLY"
+    nt.links.new(attr.outputs["Fac"], mul.inputs[0])
+    mul.inputs[1].default_value = density
+    ab = nt.nodes.new("ShaderNodeVolumeAbsorption")
+    ab.inputs["Color"].default_value = (0, 0, 0, 1)
+    nt.links.new(mul.outputs[0], ab.inputs["Density"])
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Color"].default_value = (*emission, 1)
+    mul2 = nt.nodes.new("ShaderNodeMath")
+    mul2.operation = "MULTIPLY"
+    nt.links.new(attr.outputs["Fac"], mul2.inputs[0])
+    mul2.inputs[1].default_value = strength
+    nt.links.new(mul2.outputs[0], em.inputs["Strength"])
+    add = nt.nodes.new("ShaderNodeAddShader")
+    nt.links.new(ab.outputs[0], add.inputs[0])
+    nt.links.new(em.outputs[0], add.inputs[1])
+    nt.links.new(add.outputs[0], out.inputs["Volume"])
+    return m
+
+
+def emissive_material(name, color, alpha=1.0):
+    """Self-lit surface (no lights needed, so Eevee and Cycles shade it identically)."""
+    m = bpy.data.materials.new(name)
+    if not m.use_nodes:  # deprecated in 5.x (always on), needed on 4.2
+        m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Color"].default_value = (*color, 1)
+    if alpha >= 1.0:
+        nt.links.new(em.outputs[0], out.inputs["Surface"])
+    else:
+        tr = nt.nodes.new("ShaderNodeBsdfTransparent")
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        mix.inputs["Fac"].default_value = alpha
+        nt.links.new(tr.outputs[0], mix.inputs[1])
+        nt.links.new(em.outputs[0], mix.inputs[2])
+        nt.links.new(mix.outputs[0], out.inputs["Surface"])
+        m.surface_render_method = "BLENDED"
+    return m
+
+
+def mesh_object(kind, name, material, location=(0, 0, 0), rotation=(0, 0, 0), scale=(1, 1, 1)):
+    if kind == "plane":
+        bpy.ops.mesh.primitive_plane_add(size=1.0)
+    elif kind == "cube":
+        bpy.ops.mesh.primitive_cube_add(size=1.0)
+    elif kind == "cylinder":
+        bpy.ops.mesh.primitive_cylinder_add(radius=0.5, depth=1.0, vertices=16)
+    ob = bpy.context.object
+    ob.name = name
+    ob.location, ob.rotation_euler, ob.scale = location, rotation, scale
+    ob.data.materials.append(material)
+    return ob
+
+
+def camera(location, target, name="Cam", ortho_scale=None, lens=35.0):
+    cd = bpy.data.cameras.new(name)
+    cd.lens = lens
+    if ortho_scale:
+        cd.type = "ORTHO"
+        cd.ortho_scale = ortho_scale
+    ob = bpy.data.objects.new(name, cd)
+    bpy.context.scene.collection.objects.link(ob)
+    ob.location = location
+    look_at(ob, target)
+    bpy.context.scene.camera = ob
+    return ob
+
+
+def look_at(ob, target):
+    d = Vector(target) - Vector(ob.location)
+    ob.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
+
+
+def render_settings(scene, engine, width=160, height=90, samples=None):
+    scene.render.engine = engine
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.world = None
+    if engine == "CYCLES":
+        c = scene.cycles
+        c.device = "CPU"
+        c.samples = samples or 64
+        c.use_denoising = False
+        c.volume_biased = True
+        c.volume_step_rate = 0.25
+        c.max_bounces = 2
+        c.transparent_max_bounces = 16
+        c.use_adaptive_sampling = False
+        c.pixel_filter_type = "BOX"
+        c.filter_width = 1.0
+    else:
+        e = scene.eevee
+        e.taa_render_samples = samples or 16
+    scene.render.filter_size = 1.0
+
+
+def render_exr(scene, path):
+    """Render the current frame and return the linear RGB float image (height, width, 3)."""
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_exr(str(path))
+
+
+def read_exr(path):
+    bpy.utils.expose_bundled_modules()
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(path)
+    px = inp.read_image("float")
+    inp.close()
+    return np.asarray(px)[..., :3]
+
+
+def psnr(a, b, peak=1.0):
+    mse = float(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10.0 * math.log10(peak * peak / mse)

@@ -1,0 +1,68 @@
+"""Per-frame inputs: VDB frame sequences, cameras switched by markers, moving volumes."""
+import bpy
+import numpy as np
+
+import scenes as S
+from addon.blender import volume_update
+
+
+def _pixels():
+    img = bpy.data.images["RV_atlas_Fog"]
+    return np.array(img.pixels[:])
+
+
+def test_vdb_frame_sequence_is_read_per_frame(addon_on, tmp_path):
+    for f, r in ((1, 0.3), (2, 0.45)):
+        S.write_vdb(tmp_path / f"fog_{f:04d}.vdb", {"density": S.ball(12, radius=r)}, voxel_size=0.1)
+    fog = S.volume_object(str(tmp_path / "fog_0001.vdb"), material=S.fog_material())
+    fog.data.is_sequence = True
+    fog.data.frame_start = 1
+    fog.data.frame_duration = 2
+    S.camera((3, -3, 2), (0.6, 0.6, 0.6))
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    bpy.ops.rayvolume.setup()
+    a = _pixels()
+    n = volume_update.build_count
+    scene.frame_set(2)
+    assert volume_update.build_count == n + 1
+    assert fog.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.grids.frame_filepath.endswith("fog_0002.vdb")
+    assert not np.array_equal(a, _pixels())
+    scene.frame_set(2)   # same frame again: nothing changed, nothing rebuilt
+    assert volume_update.build_count == n + 1
+
+
+def test_active_camera_switched_by_markers(addon_on, tmp_path):
+    path = S.write_vdb(tmp_path / "fog.vdb", {"density": S.ball(12)}, voxel_size=0.1)
+    S.volume_object(path, material=S.fog_material())
+    cam_a = S.camera((3, -3, 2), (0.6, 0.6, 0.6), name="A")
+    cam_b = S.camera((-3, 2, 1), (0.6, 0.6, 0.6), name="B")
+    scene = bpy.context.scene
+    for f, cam in ((1, cam_a), (2, cam_b)):
+        m = scene.timeline_markers.new(f"m{f}", frame=f)
+        m.camera = cam
+    scene.frame_set(1)
+    assert scene.camera == cam_a
+    bpy.ops.rayvolume.setup()
+    a = _pixels()
+    scene.frame_set(2)
+    assert scene.camera == cam_b
+    assert not np.array_equal(a, _pixels())
+
+
+def test_moving_volume_keeps_hull_attached(addon_on, tmp_path):
+    path = S.write_vdb(tmp_path / "fog.vdb", {"density": S.ball(12)}, voxel_size=0.1)
+    fog = S.volume_object(path, material=S.fog_material())
+    S.camera((3, -3, 2), (0.6, 0.6, 0.6))
+    fog.keyframe_insert("location", frame=1)
+    fog.location = (0.5, 0, 0)
+    fog.keyframe_insert("location", frame=2)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    bpy.ops.rayvolume.setup()
+    a = _pixels()
+    scene.frame_set(2)
+    hull = bpy.data.objects["RV_hull_Fog"]
+    assert hull.parent == fog
+    assert (hull.matrix_world.translation - fog.matrix_world.translation).length < 1e-6
+    assert not np.array_equal(a, _pixels())
