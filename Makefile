@@ -55,4 +55,4 @@ test-compat: $(COMPAT)/.stamp-$(COMPAT_BPY)
 	$(COMPAT)/bin/python -m pytest -q tests/addon
 
 clean:
-	rm -rf $(VENV) build out rayvolume_core/build
+	rm -rf $(VENV) $(COMPAT) build out dist rayvolume_core/build

@@ -56,6 +56,10 @@ def parse_args(argv):
                     help="frame for the Cycles comparison (default the middle rendered frame)")
     ap.add_argument("--cycles-samples", type=positive, default=128)
     ap.add_argument("--no-native", action="store_true", help="skip the Eevee-volumetrics panel")
+    ap.add_argument("--interpolation", choices=["LINEAR", "CUBIC"], default=None,
+                    help="the add-on's interpolation on the wavefront (default: the scene's setting)")
+    ap.add_argument("--subgrid", type=int, choices=[1, 3], default=None,
+                    help="1 or 3 (the paper's 3x denser shell lattice; default: the scene's setting)")
     return ap.parse_args(argv)
 
 
@@ -148,9 +152,19 @@ def main(argv):
         sys.exit(f"demo: scene {args.blend.name} has no camera")
     frames, step = pick_frames(scene.frame_start, scene.frame_end, args.frames)
     compare = args.compare_frame if args.compare_frame is not None else frames[len(frames) // 2]
+    if not scene.frame_start <= compare <= scene.frame_end:
+        sys.exit(f"demo: --compare-frame {compare} is outside the scene's frames "
+                 f"{scene.frame_start}..{scene.frame_end}")
     log(f"{args.blend.name}: frames {frames} at {args.size[0]}x{args.size[1]}, compare frame {compare}")
 
-    enable_addon()
+    try:
+        enable_addon()
+    except ImportError as e:  # e.g. the core is not built: `make core`
+        sys.exit(f"demo: cannot load the add-on from {REPO / 'addon'}: {e}")
+    if args.interpolation:
+        scene.rayvolume.interpolation = args.interpolation
+    if args.subgrid:
+        scene.rayvolume.subgrid = args.subgrid
     scene.frame_set(frames[0])
     t = time.time()
     result = bpy.ops.rayvolume.setup()
@@ -198,6 +212,7 @@ def main(argv):
         log(f"{k.replace('_psnr_db', '')} vs Cycles: PSNR {v:.2f} dB (linear EXR, peak 1.0)")
 
     summary = {"blend": args.blend.name, "frames": frames, "size": list(args.size), "compare_frame": compare,
+               "interpolation": scene.rayvolume.interpolation, "subgrid": scene.rayvolume.subgrid,
                "cycles_samples": args.cycles_samples, "cycles_volume": "biased, step rate 0.25",
                "animation_seconds": round(t_anim, 1), "total_seconds": round(time.time() - t0, 1),
                **{k: round(v, 2) for k, v in figures.items()}}

@@ -8,7 +8,7 @@ import bpy
 
 def _new_tree(name):
     m = bpy.data.materials.new(name)
-    if not m.use_nodes:  # always on (deprecated) in 5.x; needed on 4.2
+    if bpy.app.version < (5, 0, 0) and not m.use_nodes:  # always on (deprecated) from 5.0
         m.use_nodes = True
     nt = m.node_tree
     nt.nodes.clear()

@@ -109,7 +109,7 @@ def _fcurves(ob):
 def world(color, name="Sky"):
     """Constant background colour: seen through the fog, it is what the fog attenuates."""
     w = bpy.data.worlds.new(name)
-    if not w.use_nodes:
+    if bpy.app.version < (5, 0, 0) and not w.use_nodes:  # always on (deprecated) from 5.0
         w.use_nodes = True
     bg = w.node_tree.nodes.get("Background")
     bg.inputs["Color"].default_value = (*color, 1.0)

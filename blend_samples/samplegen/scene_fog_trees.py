@@ -67,9 +67,10 @@ def build(folder):
         crown.color = (*greens[i % 3], 1.0)
 
     cam = objects.camera("FlyCam", (-14.0, -0.5, 1.7), lens=24.0, clip=(0.1, 100.0))
-    xs = np.linspace(-14.0, 4.0, 4)
+    xs = np.linspace(-14.0, 0.0, 4)  # ends mid-forest
     objects.keyframes(cam, [1, 17, 33, FRAMES], [(x, 0.3 * x / 8.0, 1.7 - 0.1 * k) for k, x in enumerate(xs)],
-                      targets=[(x + 6.0, 0.3 * (x + 6.0) / 8.0 + 0.4 * math.sin(k), 1.3) for k, x in enumerate(xs)])
+                      targets=[(x + 6.0, 0.3 * (x + 6.0) / 8.0 + 0.4 * math.sin(k) + (1.5 if k == 3 else 0.0), 1.3)
+                               for k, x in enumerate(xs)])  # the last key turns left, to end among trees
     objects.world((0.32, 0.42, 0.58))
     objects.readme(README)
     render_settings.apply(objects.bpy.context.scene, frame_end=FRAMES)

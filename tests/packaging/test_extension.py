@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -26,7 +27,8 @@ def extension_zip(tmp_path_factory):
 
 
 def test_zip_holds_addon_manifest_and_abi3_wheel(extension_zip):
-    assert extension_zip.name == "rayvolume-0.1.0.zip" or extension_zip.name.startswith("rayvolume-")
+    version = tomllib.loads((REPO / "addon" / "blender_manifest.toml").read_text())["version"]
+    assert extension_zip.name == f"rayvolume-{version}.zip"
     with zipfile.ZipFile(extension_zip) as z:
         names = z.namelist()
         manifest = z.read("blender_manifest.toml").decode()
@@ -37,7 +39,7 @@ def test_zip_holds_addon_manifest_and_abi3_wheel(extension_zip):
     assert not [n for n in names if "__pycache__" in n]
 
 
-def test_manifest_rewrite_rejects_nothing_and_replaces_old_lists():
+def test_manifest_rewrite_replaces_old_lists_before_the_first_table():
     text = 'id = "x"\nwheels = ["./wheels/old.whl"]\n\n[permissions]\nfiles = "y"\n'
     out = build_extension.staged_manifest(text, "new.whl", "linux-x64")
     assert "old.whl" not in out and out.index("new.whl") < out.index("[permissions]")
