@@ -18,6 +18,8 @@ def _compare(scene, tmp_path, label, setting=("CUBIC", 3)):
     ref = S.render_exr(scene, tmp_path / "cycles.exr")
     S.render_settings(scene, "BLENDER_EEVEE")
     own = S.render_exr(scene, tmp_path / "eevee_own.exr")
+    if setting is None:     # the add-on's defaults
+        setting = (scene.rayvolume.interpolation, scene.rayvolume.subgrid)
     scene.rayvolume.interpolation, scene.rayvolume.subgrid = setting
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     rv = S.render_exr(scene, tmp_path / "eevee_rayvolume.exr")
@@ -55,7 +57,7 @@ def test_opaque_and_translucent_meshes_in_a_cloud(addon_on, tmp_path):
     S.mesh_object("plane", "Glass", S.emissive_material("Glass", (0.2, 0.3, 0.9), alpha=0.5),
                   location=(1.8, 1.4, 1.6), rotation=(1.2, 0.1, 0.4), scale=(1.6, 1.6, 1))
     S.camera((5.5, -2.5, 3.0), (1.6, 1.6, 1.6))
-    _compare(bpy.context.scene, tmp_path, "opaque + translucent in a cloud")
+    _compare(bpy.context.scene, tmp_path, "opaque + translucent in a cloud, default settings", setting=None)
 
 
 def test_orthographic_view(addon_on, tmp_path):

@@ -139,7 +139,8 @@ def test_unchanged_frame_is_skipped_and_cheap(addon_on, tmp_path):
     assert changed(lambda: setattr(cam.location, "x", cam.location.x + 0.5)) == 1
     assert changed(lambda: setattr(fog.data.materials[0].node_tree.nodes["Math"].inputs[1],
                                    "default_value", 3.0)) == 1
-    assert changed(lambda: setattr(scene.rayvolume, "interpolation", "CUBIC")) == 1
+    assert changed(lambda: setattr(scene.rayvolume, "interpolation", "LINEAR")) == 1
+    assert changed(lambda: setattr(scene.rayvolume, "subgrid", 3)) == 1
     assert changed(lambda: None) == 0
 
 
