@@ -1,6 +1,9 @@
 """Names and tags of everything the add-on creates, so remove() finds exactly its own."""
 PREFIX = "RV_"
-TAG = "rayvolume"            # custom property on our datablocks / nodes: value = format version
+# Custom property on our datablocks / nodes (value: format version).  Not "rayvolume": before
+# Blender 5.0 the registered Object.rayvolume settings live in the same ID-property dictionary,
+# so every object would look like ours.
+TAG = "rayvolume_owned"
 WRAP_KEY = "rayvolume_wrap"  # custom property on a user material we wrapped: how to restore it
 SOURCE_KEY = "rayvolume_source"  # on our hull object: name of the Volume object it stands for
 COLLECTION = PREFIX + "rayvolume"
