@@ -2,9 +2,9 @@
 
 Works as a Blender extension (bl_ext.<repo>.rayvolume) and as a plain package (`import addon`).
 """
-from .blender import handlers, operators, panel, props
+from .blender import compare_cycles, handlers, operators, panel, props
 
-_MODULES = (props, operators, panel, handlers)
+_MODULES = (props, operators, compare_cycles, panel, handlers)
 
 
 def register():

@@ -28,6 +28,10 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
             box.label(text=f"Last build: reading {s.time_read * 1e3:.1f} ms, core {s.time_core * 1e3:.1f} ms, "
                            f"upload {s.time_upload * 1e3:.1f} ms")
             box.label(text=f"Voxels built: {s.voxels_built} of {s.voxels_total}")
+            row = box.row()
+            row.operator("rayvolume.compare_cycles")
+            if s.compare_psnr > 0.0:
+                row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
         for e in scene_setup.last_errors:
             col.label(text=e, icon="ERROR")
 

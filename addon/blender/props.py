@@ -39,6 +39,8 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
     time_upload: FloatProperty(name="Upload", default=0.0, options={"SKIP_SAVE"})
     voxels_built: IntProperty(name="Voxels Built", default=0, options={"SKIP_SAVE"})
     voxels_total: IntProperty(name="Voxels Total", default=0, options={"SKIP_SAVE"})
+    compare_psnr: FloatProperty(name="PSNR vs Cycles", default=0.0, options={"SKIP_SAVE"},
+                                description="Last Compare with Cycles result (dB); 0: not run")
 
 
 CLASSES = (RV_PG_volume_settings, RV_PG_scene_settings)
