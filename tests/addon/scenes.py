@@ -139,6 +139,9 @@ def look_at(ob, target):
 
 
 def render_settings(scene, engine, width=160, height=90, samples=None):
+    items = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
+    if engine == "BLENDER_EEVEE" and "BLENDER_EEVEE_NEXT" in items:
+        engine = "BLENDER_EEVEE_NEXT"       # Blender 4.2-4.5 name of Eevee
     scene.render.engine = engine
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
