@@ -229,7 +229,8 @@ def main(argv=None):
         base = baseline(ext, emi)
         print(f"baseline pass (np.exp of extinction + copy of emission): {base * 1e3:.2f} ms")
         print(HEADER)
-        print_rows("smooth cloud", "eye outside, oblique", shape, measure(ext, emi, view, 2, 40000), base)
+        # the whole grid for the reference (a few seconds at 64^3), so its row is the exact one
+        print_rows("smooth cloud", "eye outside, oblique", shape, measure(ext, emi, view, 2, 10**9), base)
         return 0
 
     sizes = [(64, 64, 64), PAPER_SIZE, (256, 256, 256)]
