@@ -71,6 +71,7 @@ openvdb.write(vdb, grids=[g])
 vol = bpy.data.volumes.new("Fog"); vol.filepath = vdb
 ob = bpy.data.objects.new("Fog", vol); bpy.context.scene.collection.objects.link(ob)
 m = bpy.data.materials.new("M")
+m.use_nodes = True  # before Blender 5.0 a new material has no node tree until this
 nt = m.node_tree; nt.nodes.clear()
 out = nt.nodes.new("ShaderNodeOutputMaterial"); pv = nt.nodes.new("ShaderNodeVolumePrincipled")
 nt.links.new(pv.outputs[0], out.inputs["Volume"]); vol.materials.append(m)
