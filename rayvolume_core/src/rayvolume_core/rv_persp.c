@@ -248,6 +248,43 @@ static inline void cell_or_none(const rv_job *j, const rv_geo *g, const int s[3]
     bt->qr[k][i] = &j->rad[q];
 }
 
+
+typedef struct rv_sub_arg sub_arg;
+static inline void sub_ptr(const sub_arg *sa, int par, const int s[3], long a, long b, long c, rv_batch *bt, int k,
+                           int i);
+
+/* Where the stencil points live: the padded voxel cells, or a sub-grid shell's octant arrays. */
+typedef struct {
+    rv_job *j;
+    const rv_geo *g;
+    const sub_arg *sa;       /* NULL: voxel lattice */
+    int par;
+} rv_lattice;
+
+/* The 4x4 Catmull-Rom stencil point by point, unfolding across octant edges; near an octahedron
+ * vertex, where no unfolding exists, the voxel falls back to linear (cubic flag 0). */
+static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A, long B, long m, const float wa[4],
+                                  const float wb[4], int ok, rv_batch *bt, int i)
+{
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            int k = 3 + 4 * ia + ib;
+            long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
+            int ss[3] = {s[0], s[1], s[2]};
+            if (ok && unfold(&a, &b, &c, ss)) {
+                if (lat->sa) sub_ptr(lat->sa, lat->par, ss, a, b, c, bt, k, i);
+                else cell_or_none(lat->j, lat->g, ss, a, b, c, bt, k, i);
+                bt->w[k][i] = wa[ia] * wb[ib];
+            } else {
+                ok = 0;
+                bt->q[k][i] = NULL;
+                bt->qr[k][i] = NULL;
+                bt->w[k][i] = 0.0f;
+            }
+        }
+    bt->cubic[i] = (unsigned char)ok;
+}
+
 /* Scalar half of the batched update: geometry and stencil of one voxel of shell n > 3. */
 static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long dz, rv_batch *bt)
 {
@@ -316,22 +353,8 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
         bt->cubic[i] = 1;
         return;
     }
-    for (int ia = 0; ia < 4; ia++)
-        for (int ib = 0; ib < 4; ib++) {
-            int k = 3 + 4 * ia + ib;
-            long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
-            int ss[3] = {s[0], s[1], s[2]};
-            if (ok && unfold(&a, &b, &c, ss)) {
-                cell_or_none(j, g, ss, a, b, c, bt, k, i);
-                bt->w[k][i] = wa[ia] * wb[ib];
-            } else {
-                ok = 0;
-                bt->q[k][i] = NULL;
-                bt->qr[k][i] = NULL;
-                bt->w[k][i] = 0.0f;
-            }
-        }
-    bt->cubic[i] = (unsigned char)ok;
+    rv_lattice lat = {j, g, NULL, 0};
+    cubic_stencil_general(&lat, s, A, B, m, wa, wb, ok, bt, i);
 }
 
 typedef struct {
@@ -441,10 +464,10 @@ typedef struct {
     float *rad[2];           /* distance from the eye minus rad0, by shell parity */
 } rv_face;
 
-typedef struct {
+struct rv_sub_arg {
     rv_geo geo;
     rv_face face[8];
-} sub_arg;
+};
 
 static inline int face_index(const int s[3])
 {
@@ -616,22 +639,8 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
         bt->cubic[i] = 1;
         return;
     }
-    for (int ia = 0; ia < 4; ia++)
-        for (int ib = 0; ib < 4; ib++) {
-            int k = 3 + 4 * ia + ib;
-            long a = A - 1 + ia, b = B - 1 + ib, c = M - a - b;
-            int ss[3] = {s[0], s[1], s[2]};
-            if (ok && unfold(&a, &b, &c, ss)) {
-                sub_ptr(sa, par, ss, a, b, c, bt, k, i);
-                bt->w[k][i] = wa[ia] * wb[ib];
-            } else {
-                ok = 0;
-                bt->q[k][i] = NULL;
-                bt->qr[k][i] = NULL;
-                bt->w[k][i] = 0.0f;
-            }
-        }
-    bt->cubic[i] = (unsigned char)ok;
+    rv_lattice lat = {j, g, sa, par};
+    cubic_stencil_general(&lat, s, A, B, M, wa, wb, ok, bt, i);
 }
 
 static void sub_point(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, const int fs[3], long ua, long ub,
