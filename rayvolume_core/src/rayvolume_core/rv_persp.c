@@ -261,6 +261,32 @@ typedef struct {
     int par;
 } rv_lattice;
 
+static inline void lattice_point(const rv_lattice *lat, const int s[3], long a, long b, long c, rv_batch *bt,
+                                 int k, int i)
+{
+    if (lat->sa) sub_ptr(lat->sa, lat->par, s, a, b, c, bt, k, i);
+    else cell_or_none(lat->j, lat->g, s, a, b, c, bt, k, i);
+}
+
+/* The step of entry i (crossing point at distance rp, the point at rv) and the linear stencil: the
+ * triangle of the shell lattice (coordinate sum m) around the crossing point (u[0], u[1]). */
+static void triangle_stencil(const rv_lattice *lat, const int s[3], const double u[3], long m, double rp, double rv,
+                             rv_batch *bt, int i, rv_tri *tri)
+{
+    const rv_job *j = lat->j;
+    bt->rp[i] = rp;
+    bt->rpo[i] = (float)(rp - j->rad0);
+    bt->dstep[i] = j->clipped ? (float)rv_clipped(j, rp, rv) : (float)(rv - rp);
+    triangle(u[0], u[1], m, tri);
+    int one = tri->k == 1;
+    for (int k = 0; k < 3; k++) {
+        int v = one ? 0 : k;
+        lattice_point(lat, s, tri->a[v], tri->b[v], m - tri->a[v] - tri->b[v], bt, k, i);
+    }
+    bt->w[1][i] = one ? 0.0f : tri->w[1];
+    bt->w[2][i] = one ? 0.0f : tri->w[2];
+}
+
 /* The 4x4 Catmull-Rom stencil point by point, unfolding across octant edges; near an octahedron
  * vertex, where no unfolding exists, the voxel falls back to linear (cubic flag 0). */
 static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A, long B, long m, const float wa[4],
@@ -272,8 +298,7 @@ static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A,
             long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
             int ss[3] = {s[0], s[1], s[2]};
             if (ok && unfold(&a, &b, &c, ss)) {
-                if (lat->sa) sub_ptr(lat->sa, lat->par, ss, a, b, c, bt, k, i);
-                else cell_or_none(lat->j, lat->g, ss, a, b, c, bt, k, i);
+                lattice_point(lat, ss, a, b, c, bt, k, i);
                 bt->w[k][i] = wa[ia] * wb[ib];
             } else {
                 ok = 0;
@@ -314,20 +339,9 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
         u[0] *= sc;
         u[1] *= sc;
     }
-    double rp = lam * rv;
-    bt->rp[i] = rp;
-    bt->rpo[i] = (float)(rp - j->rad0);
-    bt->dstep[i] = j->clipped ? (float)rv_clipped(j, rp, rv) : (float)(rv - rp);
+    rv_lattice lat = {j, g, NULL, 0};
     rv_tri tri;
-    triangle(u[0], u[1], m, &tri);
-    if (tri.k == 1) {
-        for (int k = 0; k < 3; k++) cell_or_none(j, g, s, tri.a[0], tri.b[0], m - tri.a[0] - tri.b[0], bt, k, i);
-        bt->w[1][i] = bt->w[2][i] = 0.0f;
-    } else {
-        for (int k = 0; k < 3; k++) cell_or_none(j, g, s, tri.a[k], tri.b[k], m - tri.a[k] - tri.b[k], bt, k, i);
-        bt->w[1][i] = tri.w[1];
-        bt->w[2][i] = tri.w[2];
-    }
+    triangle_stencil(&lat, s, u, m, lam * rv, rv, bt, i, &tri);
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
     float wa[4], wb[4];
@@ -353,7 +367,6 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
         bt->cubic[i] = 1;
         return;
     }
-    rv_lattice lat = {j, g, NULL, 0};
     cubic_stencil_general(&lat, s, A, B, m, wa, wb, ok, bt, i);
 }
 
@@ -602,21 +615,10 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
         u[0] *= sc;
         u[1] *= sc;
     }
-    double rp = lam * rv;
-    bt->rp[i] = rp;
-    bt->rpo[i] = (float)(rp - j->rad0);
-    bt->dstep[i] = j->clipped ? (float)rv_clipped(j, rp, rv) : (float)(rv - rp);
     int par = (int)((m - 1) & 1);
+    rv_lattice lat = {j, g, sa, par};
     rv_tri tri;
-    triangle(u[0], u[1], M, &tri);
-    if (tri.k == 1) {
-        for (int k = 0; k < 3; k++) sub_ptr(sa, par, s, tri.a[0], tri.b[0], M - tri.a[0] - tri.b[0], bt, k, i);
-        bt->w[1][i] = bt->w[2][i] = 0.0f;
-    } else {
-        for (int k = 0; k < 3; k++) sub_ptr(sa, par, s, tri.a[k], tri.b[k], M - tri.a[k] - tri.b[k], bt, k, i);
-        bt->w[1][i] = tri.w[1];
-        bt->w[2][i] = tri.w[2];
-    }
+    triangle_stencil(&lat, s, u, M, lam * rv, rv, bt, i, &tri);
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
     float wa[4], wb[4];
@@ -639,7 +641,6 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
         bt->cubic[i] = 1;
         return;
     }
-    rv_lattice lat = {j, g, sa, par};
     cubic_stencil_general(&lat, s, A, B, M, wa, wb, ok, bt, i);
 }
 
