@@ -81,31 +81,6 @@ static inline float rv_fin(float x)
     return x < FLT_MAX ? x : FLT_MAX;
 }
 
-/* A lattice value moved along its own ray by a world length delta (negative: towards the eye),
- * through a medium taken as constant (phi, psi) over that short piece.  Used to bring the
- * stencil values of the previous shell to the crossing point's distance from the eye, which
- * removes the plane-versus-sphere bias of the paper's scheme. */
-static inline void rv_shift(const rv_cell *q, float delta, float out[4])
-{
-    float x = q->phi * delta;           /* optical depth removed (delta > 0) or added */
-    float g, e;
-    if (fabsf(x) < 1e-3f) {
-        g = 1.0f + x * (1.0f + 0.5f * x);
-        e = 1.0f + x * (0.5f + x * (1.0f / 6.0f));
-    } else {
-        g = rv_exp(x > 80.0f ? 80.0f : x);
-        e = (g - 1.0f) / x;
-    }
-    float t = q->t * g;
-    float k = q->t * delta * e;         /* d C = -k psi */
-    if (t > 1.0f) t = 1.0f;
-    for (int ch = 0; ch < 3; ch++) {
-        float c = q->c[ch] - k * q->psi[ch];
-        out[ch] = c > 0.0f ? rv_fin(c) : 0.0f;
-    }
-    out[3] = t;
-}
-
 /* One propagation step over world length delta through a medium averaged to (phi, psi). */
 static inline void rv_step(const float in[4], float phi, const float psi[3], float delta, rv_cell *out)
 {

@@ -51,43 +51,8 @@ static inline int octant_sign(long d, double f)
     return f < 0.0 ? -1 : 1;
 }
 
-static inline float signed_clip(const rv_job *j, double from, double to)
-{
-    return to >= from ? (float)rv_clipped(j, from, to) : -(float)rv_clipped(j, to, from);
-}
 
-typedef struct {
-    float v[4];
-    float phi, psi[3];
-} rv_sample;
 
-/* Fetch lattice point (a, b, c) of the voxel lattice shell with octant signs s, its value moved to
- * the crossing point's distance from the eye (rp, and rpo = rp - rad0). */
-static inline void fetch_voxel(const rv_job *j, const rv_geo *g, const int s[3], long a, long b, long c,
-                               double rp, float rpo, rv_sample *out)
-{
-    long x = g->e0[0] + s[0] * a, y = g->e0[1] + s[1] * b, z = g->e0[2] + s[2] * c;
-    if (!rv_in_pad(j, x, y, z)) {
-        memset(out, 0, sizeof *out);
-        out->v[3] = 1.0f;
-        return;
-    }
-    size_t i = rv_idx(j, x, y, z);
-    const rv_cell *q = &j->cells[i];
-    if (j->correct) {
-        float delta = j->clipped ? signed_clip(j, rp, j->rad[i] + j->rad0) : j->rad[i] - rpo;
-        rv_shift(q, delta, out->v);
-    } else {
-        out->v[0] = q->c[0];
-        out->v[1] = q->c[1];
-        out->v[2] = q->c[2];
-        out->v[3] = q->t;
-    }
-    out->phi = q->phi;
-    out->psi[0] = q->psi[0];
-    out->psi[1] = q->psi[1];
-    out->psi[2] = q->psi[2];
-}
 
 /* Unfold a formal lattice point of the octant's plane that fell outside the octant (one negative
  * coordinate) onto the neighbouring octant across that edge; 0 when it cannot (near a vertex). */
@@ -130,107 +95,20 @@ static inline void triangle(double u0, double u1, long m, rv_tri *t)
     }
 }
 
-/* Barycentric blend written as v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value
- * exactly (t = 1 stays 1 in empty space). */
-static inline void blend(const rv_tri *t, const rv_sample *s, float val[4], float *phi, float psi[3])
-{
-    if (t->k == 1) {
-        memcpy(val, s[0].v, 4 * sizeof(float));
-        *phi = s[0].phi;
-        memcpy(psi, s[0].psi, 3 * sizeof(float));
-        return;
-    }
-    float w1 = t->w[1], w2 = t->w[2];
-    for (int ch = 0; ch < 4; ch++) val[ch] = s[0].v[ch] + w1 * (s[1].v[ch] - s[0].v[ch]) + w2 * (s[2].v[ch] - s[0].v[ch]);
-    *phi = s[0].phi + w1 * (s[1].phi - s[0].phi) + w2 * (s[2].phi - s[0].phi);
-    for (int ch = 0; ch < 3; ch++)
-        psi[ch] = s[0].psi[ch] + w1 * (s[1].psi[ch] - s[0].psi[ch]) + w2 * (s[2].psi[ch] - s[0].psi[ch]);
-    for (int ch = 0; ch < 4; ch++) if (val[ch] < 0.0f) val[ch] = 0.0f;
-    if (*phi < 0.0f) *phi = 0.0f;
-    for (int ch = 0; ch < 3; ch++) if (psi[ch] < 0.0f) psi[ch] = 0.0f;
-}
 
-static void persp_voxel(rv_job *j, const rv_geo *g, long n, long dx, long dy, long dz)
+/* Shells n <= 3 are marched exactly (see RV_EXACT_SHELLS); they also record their distance. */
+static void exact_voxel(rv_job *j, const rv_geo *g, long dx, long dy, long dz)
 {
-    long d[3] = {dx, dy, dz};
     long x = g->e0[0] + dx, y = g->e0[1] + dy, z = g->e0[2] + dz;
     size_t oi = rv_idx(j, x, y, z);
     rv_cell *out = &j->cells[oi];
-    double w[3], p[3], u[3];
-    int s[3];
-    double sf = 0.0;
-    for (int a = 0; a < 3; a++) {
-        w[a] = (double)d[a] - g->f[a];
-        s[a] = octant_sign(d[a], g->f[a]);
-        sf += s[a] * g->f[a];
-    }
-    double rv = rv_len(j, w);
-    j->rad[oi] = (float)(rv - j->rad0);
-    if (n <= RV_EXACT_SHELLS) {
-        double b[3] = {(double)x, (double)y, (double)z};
-        float o[4];
-        rv_march(j, j->eye, b, 1, o);
-        memcpy(out->c, o, 3 * sizeof(float));
-        out->t = o[3];
-        return;
-    }
-    long m = n - 1;
-    double lam = ((double)m - sf) / ((double)n - sf);
-    for (int a = 0; a < 3; a++) {
-        p[a] = g->f[a] + lam * w[a];
-        u[a] = s[a] * p[a];
-        if (u[a] < 0.0) u[a] = 0.0;
-    }
-    if (u[0] + u[1] > (double)m) {
-        double sc = (double)m / (u[0] + u[1]);
-        u[0] *= sc;
-        u[1] *= sc;
-    }
-    double rp = lam * rv;
-    float rpo = (float)(rp - j->rad0);
-
-    rv_tri tri;
-    triangle(u[0], u[1], m, &tri);
-    rv_sample smp[3];
-    float val[4] = {0, 0, 0, 0}, phi = 0.0f, psi[3] = {0, 0, 0};
-    float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
-    for (int q = 0; q < tri.k; q++) {
-        fetch_voxel(j, g, s, tri.a[q], tri.b[q], m - tri.a[q] - tri.b[q], rp, rpo, &smp[q]);
-        for (int ch = 0; ch < 4; ch++) {
-            if (smp[q].v[ch] < lo[ch]) lo[ch] = smp[q].v[ch];
-            if (smp[q].v[ch] > hi[ch]) hi[ch] = smp[q].v[ch];
-        }
-    }
-    blend(&tri, smp, val, &phi, psi);
-
-    if (j->interp == RV_CUBIC && tri.k == 3) {
-        long A = (long)u[0], B = (long)u[1];
-        float wa[4], wb[4];
-        rv_cubic_weights((float)(u[0] - A), wa);
-        rv_cubic_weights((float)(u[1] - B), wb);
-        float cub[4] = {0, 0, 0, 0};
-        int ok = 1;
-        for (int ia = 0; ia < 4 && ok; ia++) {
-            for (int ib = 0; ib < 4; ib++) {
-                long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
-                int ss[3] = {s[0], s[1], s[2]};
-                if (!unfold(&a, &b, &c, ss)) { ok = 0; break; }
-                rv_sample q;
-                fetch_voxel(j, g, ss, a, b, c, rp, rpo, &q);
-                float ww = wa[ia] * wb[ib];
-                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * (q.v[ch] - val[ch]);
-            }
-        }
-        if (ok) {
-            for (int ch = 0; ch < 4; ch++) cub[ch] += val[ch];   /* sums were taken relative to val */
-            rv_limit(val, cub, lo, hi);
-        }
-    }
-
-    float pb = 0.5f * (phi + out->phi);
-    float qb[3];
-    for (int ch = 0; ch < 3; ch++) qb[ch] = 0.5f * (psi[ch] + out->psi[ch]);
-    rv_step(val, pb, qb, (float)rv_clipped(j, rp, rv), out);
+    double w[3] = {(double)dx - g->f[0], (double)dy - g->f[1], (double)dz - g->f[2]};
+    j->rad[oi] = (float)(rv_len(j, w) - j->rad0);
+    double b[3] = {(double)x, (double)y, (double)z};
+    float o[4];
+    rv_march(j, j->eye, b, 1, o);
+    memcpy(out->c, o, 3 * sizeof(float));
+    out->t = o[3];
 }
 
 
@@ -410,8 +288,8 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                     if (pz > 0 && -pz >= lo[2]) __builtin_prefetch(row - pz, 1, 3);
                 }
                 if (n <= RV_EXACT_SHELLS) {
-                    if (rz <= hi[2] && rz >= lo[2]) persp_voxel(j, g, n, dx, dy, rz);
-                    if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) persp_voxel(j, g, n, dx, dy, -rz);
+                    if (rz <= hi[2] && rz >= lo[2]) exact_voxel(j, g, dx, dy, rz);
+                    if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) exact_voxel(j, g, dx, dy, -rz);
                     continue;
                 }
                 if (rz <= hi[2] && rz >= lo[2]) {
@@ -505,31 +383,6 @@ static void face_init(const rv_job *j, const rv_geo *g, int fi, rv_face *fc)
     fc->wb = fc->empty ? 0 : fc->hi[1] - fc->lo[1] + 1;
 }
 
-static inline void fetch_sub(const rv_job *j, const rv_geo *g, const sub_arg *sa, int par, const int s[3], long a,
-                             long b, long c, double rp, rv_sample *out)
-{
-    const rv_face *fc = &sa->face[face_index(s)];
-    if (fc->empty || a < fc->lo[0] || a > fc->hi[0] || b < fc->lo[1] || b > fc->hi[1] || c < fc->lo[2] ||
-        c > fc->hi[2]) {
-        memset(out, 0, sizeof *out);
-        out->v[3] = 1.0f;
-        return;
-    }
-    const rv_cell *q = &fc->buf[par][(a - fc->lo[0]) * fc->wb + (b - fc->lo[1])];
-    if (j->correct) {
-        double w[3] = {s[0] * a / 3.0 - g->f[0], s[1] * b / 3.0 - g->f[1], s[2] * c / 3.0 - g->f[2]};
-        rv_shift(q, signed_clip(j, rp, rv_len(j, w)), out->v);
-    } else {
-        out->v[0] = q->c[0];
-        out->v[1] = q->c[1];
-        out->v[2] = q->c[2];
-        out->v[3] = q->t;
-    }
-    out->phi = q->phi;
-    out->psi[0] = q->psi[0];
-    out->psi[1] = q->psi[1];
-    out->psi[2] = q->psi[2];
-}
 
 
 /* Trilinear medium at a sub-grid point, index coordinates x3 / 3: each axis has one or two
@@ -644,81 +497,17 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
     cubic_stencil_general(&lat, s, A, B, M, wa, wb, ok, bt, i);
 }
 
-static void sub_point(rv_job *j, const rv_geo *g, const sub_arg *sa, long m, const int fs[3], long ua, long ub,
-                      long uc, rv_cell *out)
+/* Sub-grid shells m <= 4 are marched exactly (see RV_EXACT_SUBSHELLS). */
+static void exact_sub_point(rv_job *j, const rv_geo *g, const int fs[3], long ua, long ub, long uc, rv_cell *out)
 {
     long U[3] = {ua, ub, uc};
-    double d[3], w[3], pos[3];
-    for (int a = 0; a < 3; a++) {
-        d[a] = fs[a] * U[a] / 3.0;
-        w[a] = d[a] - g->f[a];
-        pos[a] = (double)g->e0[a] + d[a];
-    }
+    double pos[3];
+    for (int a = 0; a < 3; a++) pos[a] = (double)g->e0[a] + fs[a] * U[a] / 3.0;
     rv_sample_medium(j, pos, &out->phi, out->psi);
-    if (m <= RV_EXACT_SUBSHELLS) {
-        float o[4];
-        rv_march(j, j->eye, pos, 1, o);
-        memcpy(out->c, o, 3 * sizeof(float));
-        out->t = o[3];
-        return;
-    }
-    int s[3];
-    double sf = 0.0, u[3];
-    for (int a = 0; a < 3; a++) {
-        s[a] = U[a] != 0 ? fs[a] : (g->f[a] < 0.0 ? -1 : 1);
-        sf += s[a] * g->f[a];
-    }
-    long M = 3 * (m - 1);
-    double lam = ((double)(m - 1) - sf) / ((double)m - sf);
-    for (int a = 0; a < 3; a++) {
-        u[a] = 3.0 * s[a] * (g->f[a] + lam * w[a]);
-        if (u[a] < 0.0) u[a] = 0.0;
-    }
-    if (u[0] + u[1] > (double)M) {
-        double sc = (double)M / (u[0] + u[1]);
-        u[0] *= sc;
-        u[1] *= sc;
-    }
-    double rv = rv_len(j, w), rp = lam * rv;
-    int par = (int)((m - 1) & 1);
-
-    rv_tri tri;
-    triangle(u[0], u[1], M, &tri);
-    rv_sample smp;
-    float val[4] = {0, 0, 0, 0}, phi = 0.0f, psi[3] = {0, 0, 0};
-    float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
-    rv_sample sm3[3];
-    for (int q = 0; q < tri.k; q++) {
-        fetch_sub(j, g, sa, par, s, tri.a[q], tri.b[q], M - tri.a[q] - tri.b[q], rp, &sm3[q]);
-        for (int ch = 0; ch < 4; ch++) {
-            if (sm3[q].v[ch] < lo[ch]) lo[ch] = sm3[q].v[ch];
-            if (sm3[q].v[ch] > hi[ch]) hi[ch] = sm3[q].v[ch];
-        }
-    }
-    blend(&tri, sm3, val, &phi, psi);
-    if (j->interp == RV_CUBIC && tri.k == 3) {
-        long A = (long)u[0], B = (long)u[1];
-        float wa[4], wb[4], cub[4] = {0, 0, 0, 0};
-        rv_cubic_weights((float)(u[0] - A), wa);
-        rv_cubic_weights((float)(u[1] - B), wb);
-        int ok = 1;
-        for (int ia = 0; ia < 4 && ok; ia++)
-            for (int ib = 0; ib < 4; ib++) {
-                long a = A - 1 + ia, b = B - 1 + ib, c = M - a - b;
-                int ss[3] = {s[0], s[1], s[2]};
-                if (!unfold(&a, &b, &c, ss)) { ok = 0; break; }
-                fetch_sub(j, g, sa, par, ss, a, b, c, rp, &smp);
-                float ww = wa[ia] * wb[ib];
-                for (int ch = 0; ch < 4; ch++) cub[ch] += ww * (smp.v[ch] - val[ch]);
-            }
-        if (ok) {
-            for (int ch = 0; ch < 4; ch++) cub[ch] += val[ch];   /* sums were taken relative to val */
-            rv_limit(val, cub, lo, hi);
-        }
-    }
-    float qb[3];
-    for (int ch = 0; ch < 3; ch++) qb[ch] = 0.5f * (psi[ch] + out->psi[ch]);
-    rv_step(val, 0.5f * (phi + out->phi), qb, (float)rv_clipped(j, rp, rv), out);
+    float o[4];
+    rv_march(j, j->eye, pos, 1, o);
+    memcpy(out->c, o, 3 * sizeof(float));
+    out->t = o[3];
 }
 
 static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
@@ -768,7 +557,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                         if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
                         continue;
                     }
-                    sub_point(j, g, sa, m, fs, a, b, c, out);
+                    exact_sub_point(j, g, fs, a, b, c, out);
                     double w[3];
                     for (int ax = 0; ax < 3; ax++) w[ax] = fs[ax] * (ax == 0 ? a : ax == 1 ? b : c) / 3.0 - g->f[ax];
                     row_rad[b - fc->lo[1]] = (float)(rv_len(j, w) - j->rad0);
