@@ -81,6 +81,19 @@ def test_bad_extinction_values_are_reported_with_the_voxel(value):
         rc.build_exact(ext, EMI, eye=(0, 0, 0))
 
 
+def test_first_bad_voxel_in_memory_order_is_reported_whatever_the_build_order():
+    """The linear build fills and checks the grid slab by slab, starting at the eye: with the eye
+    near the far end, the bad voxel it meets first is not the one to report."""
+    ext = np.full((20, 6, 7), 0.1, np.float32)
+    emi = np.zeros((20, 6, 7, 3), np.float32)
+    ext[17, 3, 4] = np.nan
+    ext[2, 1, 5] = -1.0
+    emi[9, 0, 0, 1] = np.inf
+    for method in [("linear", 1), ("cubic", 1), ("linear", 3)]:
+        with pytest.raises(ValueError, match=r"extinction.*\(2, 1, 5\)"):
+            rc.build(ext, emi, eye=(17.2, 3.1, 4.4), interpolation=method[0], subgrid=method[1])
+
+
 @pytest.mark.parametrize("value", [np.nan, np.inf, -1.0])
 def test_bad_emission_values_are_reported(value):
     emi = EMI.copy()

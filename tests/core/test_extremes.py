@@ -117,3 +117,17 @@ def test_huge_world_scale_clamps_to_float_max_instead_of_overflowing():
         c, t = rc.build(ext, emi, eye=(-2, -2, -2), index_to_world=np.eye(3) * 1e12, interpolation=interp, subgrid=sub)
         check(c, t)
         assert c.max() == np.finfo(np.float32).max
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_build_sees_nothing_of_the_previous_one(method):
+    """Working arrays are reused between builds (and the linear build fills them slab by slab as
+    it goes): nothing of an earlier, dense build may leak into an empty one."""
+    for prev_shape, shape, eye in [((9, 9, 9), (7, 6, 8), (3.2, 2.6, 4.1)), ((7, 6, 8), (7, 6, 8), (-5.0, 20.0, 3.0)),
+                                   ((12, 5, 9), (8, 9, 10), (0.0, 0.0, 0.0)), ((8, 9, 10), (6, 7, 5), (5.5, 3.5, 2.5))]:
+        rc.build_exact(np.full(prev_shape, 3e38, np.float32), np.full(prev_shape + (3,), 1e30, np.float32),
+                       direction=(1, 2, 3))
+        rc.build(np.full(prev_shape, 2.0, np.float32), np.full(prev_shape + (3,), 5.0, np.float32), eye=eye,
+                 interpolation=method[0], subgrid=method[1])
+        c, t = run(method, np.zeros(shape, np.float32), np.zeros(shape + (3,), np.float32), eye=eye)
+        assert np.all(t == 1.0) and np.all(c == 0.0)

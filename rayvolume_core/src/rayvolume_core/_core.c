@@ -93,31 +93,46 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
  * 2: emission), or -1. */
 static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
 
-static long fill_cells(rv_job *j, const float *ext, const float *emi, long x0, long x1, int *which)
+/* First invalid value of one row (nz voxels), or -1; which = 1: extinction, 2: emission. */
+static long row_first_bad(const float *ext, const float *emi, long nz, int *which)
+{
+    int ok = 1;
+    for (long z = 0; z < nz; z++) ok &= ext[z] >= 0.0f && ext[z] <= FLT_MAX;
+    for (long z = 0; z < 3 * nz; z++) ok &= emi[z] >= 0.0f && emi[z] <= FLT_MAX;
+    if (ok) return -1;
+    for (long z = 0; z < nz; z++) {
+        if (!(ext[z] >= 0.0f && ext[z] <= FLT_MAX)) { *which = 1; return z; }
+        for (int ch = 0; ch < 3; ch++)
+            if (!(emi[3 * z + ch] >= 0.0f && emi[3 * z + ch] <= FLT_MAX)) { *which = 2; return z; }
+    }
+    return -1;
+}
+
+long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which)
 {
     for (long x = x0; x < x1; x++)
         for (long y = -1; y <= j->ny; y++) {
             rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
             if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
-                for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
+                if (write)
+                    for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
                 continue;
             }
+            long v = ((long)x * j->ny + y) * j->nz;
+            long bad = row_first_bad(ext + v, emi + 3 * v, j->nz, which);
+            if (bad >= 0) return v + bad;
+            if (!write) continue;
             row[0] = empty_cell;
             row[j->pz - 1] = empty_cell;
             row++;
-            long v = ((long)x * j->ny + y) * j->nz;
             for (long z = 0; z < j->nz; z++, v++) {
-                float e = ext[v];
-                if (!(e >= 0.0f && e <= FLT_MAX)) { *which = 1; return v; }
                 rv_cell *c = &row[z];
-                c->phi = e;
-                for (int ch = 0; ch < 3; ch++) {
-                    float q = emi[3 * v + ch];
-                    if (!(q >= 0.0f && q <= FLT_MAX)) { *which = 2; return v; }
-                    c->psi[ch] = q;
-                    c->c[ch] = 0.0f;
-                }
+                c->c[0] = c->c[1] = c->c[2] = 0.0f;
                 c->t = 1.0f;
+                c->phi = ext[v];
+                c->psi[0] = emi[3 * v];
+                c->psi[1] = emi[3 * v + 1];
+                c->psi[2] = emi[3 * v + 2];
             }
         }
     return -1;
@@ -136,7 +151,7 @@ static void fill_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     long span = j->nx + 2;
     long x0 = -1 + span * tid / nth, x1 = -1 + span * (tid + 1) / nth;
     a->which[tid] = 0;
-    a->bad[tid] = fill_cells(j, a->ext, a->emi, x0, x1, &a->which[tid]);
+    a->bad[tid] = rv_fill(j, a->ext, a->emi, x0, x1, 1, &a->which[tid]);
 }
 
 /* Parallel fill; the first invalid voxel in memory order is the one reported. */
@@ -148,7 +163,7 @@ static long fill_all(rv_job *j, const float *ext, const float *emi, int *which)
     int nth = j->nthreads > 256 ? 256 : j->nthreads;
     if (j->nx + 2 < nth) nth = 1;
     for (int t = 0; t < nth; t++) a.bad[t] = -1;
-    if (rv_parallel(j, nth, fill_task, &a) != 0) return fill_cells(j, ext, emi, -1, j->nx + 1, which);
+    if (rv_parallel(j, nth, fill_task, &a) != 0) return rv_fill(j, ext, emi, -1, j->nx + 1, 1, which);
     for (int t = 0; t < nth; t++)
         if (a.bad[t] >= 0) {
             *which = a.which[t];
@@ -358,6 +373,10 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     j.clipped = clip_start > 0.0 || clip_end < 1e300;
     j.out_c = b.col.buf;
     j.out_t = b.tra.buf;
+    j.src_ext = b.ext.buf;
+    j.src_emi = b.emi.buf;
+    /* the slab-order kernel fills each slab just before it runs, while it is in cache */
+    j.slab_fill = !exact && !ortho && rv_persp_slab_order(&j);
 
     size_t ncell = (size_t)j.px * j.py * j.pz;
     int cached = -1;
@@ -373,12 +392,19 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     int which = 0, rc = 0;
     long bad;
     Py_BEGIN_ALLOW_THREADS
-    bad = fill_all(&j, b.ext.buf, b.emi.buf, &which);
-    if (bad < 0) {
-        if (exact && have_pts) rc = rv_run_exact_at(&j, pts.buf, npts);
-        else if (exact) rc = rv_run_exact(&j);
-        else if (ortho) rc = rv_run_ortho(&j);
-        else rc = rv_run_persp(&j);
+    if (j.slab_fill) {
+        /* the kernel fills and checks each slab as it goes; a bad input is located afterwards */
+        atomic_init(&j.input_bad, 0);
+        rc = rv_run_persp(&j);
+        bad = atomic_load(&j.input_bad) ? rv_fill(&j, b.ext.buf, b.emi.buf, 0, j.nx, 0, &which) : -1;
+    } else {
+        bad = fill_all(&j, b.ext.buf, b.emi.buf, &which);
+        if (bad < 0) {
+            if (exact && have_pts) rc = rv_run_exact_at(&j, pts.buf, npts);
+            else if (exact) rc = rv_run_exact(&j);
+            else if (ortho) rc = rv_run_ortho(&j);
+            else rc = rv_run_persp(&j);
+        }
     }
     Py_END_ALLOW_THREADS
     if (bad >= 0) {

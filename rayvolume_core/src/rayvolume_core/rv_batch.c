@@ -12,27 +12,43 @@ typedef struct {
 } rv_soa_med;
 
 /* Gather stencil point k of every voxel, shifted to the crossing point's distance. */
-static void gather_shifted(const rv_job *j, const rv_batch *b, int k, rv_soa4 *v, rv_soa_med *m)
+static inline __attribute__((always_inline)) void gather_shifted(const rv_job *j, const rv_batch *b, int k, rv_soa4 *v, rv_soa_med *m)
 {
     const int n = b->cnt;
     float delta[RV_BATCH];
+    int i0 = 0;
+    for (; i0 + 8 <= n; i0 += 8) {
+        const float *src[8];
+        int full = 1;
+        for (int p = 0; p < 8; p++) {
+            src[p] = (const float *)b->q[k][i0 + p];
+            full &= src[p] != NULL;
+        }
+        if (!full) break;
+        float *const dst[8] = {&v->c0[i0], &v->c1[i0], &v->c2[i0], &v->t[i0],
+                               &m->phi[i0], &m->p0[i0], &m->p1[i0], &m->p2[i0]};
+        rv_transpose8(src, dst);
+    }
     for (int i = 0; i < n; i++) {
         const rv_cell *c = b->q[k][i];
-        if (!c) {
+        if (i < i0) {
+            /* values already in place */
+        } else if (!c) {
             v->c0[i] = v->c1[i] = v->c2[i] = 0.0f;
             v->t[i] = 1.0f;
             m->phi[i] = m->p0[i] = m->p1[i] = m->p2[i] = 0.0f;
             delta[i] = 0.0f;
             continue;
+        } else {
+            v->c0[i] = c->c[0];
+            v->c1[i] = c->c[1];
+            v->c2[i] = c->c[2];
+            v->t[i] = c->t;
+            m->phi[i] = c->phi;
+            m->p0[i] = c->psi[0];
+            m->p1[i] = c->psi[1];
+            m->p2[i] = c->psi[2];
         }
-        v->c0[i] = c->c[0];
-        v->c1[i] = c->c[1];
-        v->c2[i] = c->c[2];
-        v->t[i] = c->t;
-        m->phi[i] = c->phi;
-        m->p0[i] = c->psi[0];
-        m->p1[i] = c->psi[1];
-        m->p2[i] = c->psi[2];
         if (!j->correct) delta[i] = 0.0f;
         else if (j->clipped) {
             double rq = *b->qr[k][i] + j->rad0, rp = b->rp[i];
@@ -82,6 +98,7 @@ static void gather_shifted(const rv_job *j, const rv_batch *b, int k, rv_soa4 *v
     }
 }
 
+RV_CLONES
 void rv_batch_run(rv_job *j, rv_batch *b)
 {
     const int n = b->cnt;

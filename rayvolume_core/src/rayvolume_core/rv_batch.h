@@ -4,6 +4,8 @@
 #ifndef RV_BATCH_H
 #define RV_BATCH_H
 
+#include <string.h>
+
 #include "rv_common.h"
 
 #define RV_BATCH 32
@@ -34,6 +36,43 @@ static inline float rv_exp_v(float x)
     union { float f; int32_t i; } u;
     u.i = ((int32_t)r + 127) << 23;
     return x < -87.0f ? 0.0f : p * u.f;
+}
+
+/* Builds for x86-64 Linux carry AVX2 and AVX-512 versions of the hot loops, picked at load time. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define RV_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define RV_CLONES
+#endif
+
+typedef float rv_v8 __attribute__((vector_size(32)));
+typedef int32_t rv_i8 __attribute__((vector_size(32)));
+
+/* Eight 32-byte cells (src[p]: 8 floats each) into eight channel rows (dst[ch][p]): an 8x8
+ * transpose, one load per cell and three rounds of shuffles, where element-wise copies would
+ * cost a store per float. */
+static inline void rv_transpose8(const float *const src[8], float *const dst[8])
+{
+    rv_v8 r[8], s[8], t[8];
+    for (int p = 0; p < 8; p++) memcpy(&r[p], src[p], sizeof r[p]);
+    for (int p = 0; p < 8; p += 2) {
+        s[p] = __builtin_shuffle(r[p], r[p + 1], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
+        s[p + 1] = __builtin_shuffle(r[p], r[p + 1], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
+    }
+    for (int p = 0; p < 8; p += 4)
+        for (int q = 0; q < 2; q++) {
+            t[p + q] = __builtin_shuffle(s[p + q], s[p + q + 2], (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
+            t[p + q + 2] = __builtin_shuffle(s[p + q], s[p + q + 2], (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
+        }
+    /* t[q] holds channels (c, c + 4) of points 0-3 in its halves, t[q + 4] those of points 4-7,
+     * with c = 0, 2, 1, 3 for q = 0..3 */
+    static const int chan_lo[4] = {0, 2, 1, 3};
+    for (int q = 0; q < 4; q++) {
+        rv_v8 lo = __builtin_shuffle(t[q], t[q + 4], (rv_i8){0, 1, 2, 3, 8, 9, 10, 11});
+        rv_v8 hi = __builtin_shuffle(t[q], t[q + 4], (rv_i8){4, 5, 6, 7, 12, 13, 14, 15});
+        memcpy(dst[chan_lo[q]], &lo, sizeof lo);
+        memcpy(dst[chan_lo[q] + 4], &hi, sizeof hi);
+    }
 }
 
 void rv_batch_run(rv_job *j, rv_batch *b);

@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdatomic.h>
 
 enum { RV_LINEAR = 0, RV_CUBIC = 1 };
 
@@ -31,6 +32,9 @@ typedef struct {
     int interp, subgrid, correct, nthreads;
     double clip_start, clip_end;   /* world distances from the eye (perspective only) */
     float *out_c, *out_t;    /* unpadded outputs */
+    const float *src_ext, *src_emi;   /* the inputs (validated before any kernel runs) */
+    int slab_fill;           /* cells are filled slab by slab by the kernel, not beforehand */
+    atomic_int input_bad;    /* slab fill met an invalid input (then the outputs are discarded) */
 } rv_job;
 
 static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
@@ -143,6 +147,13 @@ typedef struct rv_barrier rv_barrier;
 void rv_barrier_wait(rv_barrier *b);
 typedef void (*rv_task)(rv_job *job, int tid, int nth, rv_barrier *bar, void *arg);
 int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg);
+
+/* Copy the medium of x-slabs [x0, x1) into the padded cells (when write), resetting C and t; returns
+ * the flat index of the first invalid input voxel (which: 1 extinction, 2 emission), or -1. */
+long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which);
+
+/* Whether rv_run_persp will run in slab order (linear, voxel lattice). */
+int rv_persp_slab_order(const rv_job *j);
 
 /* Kernels. Return 0 on success, -1 on allocation failure. */
 int rv_run_exact(rv_job *job);

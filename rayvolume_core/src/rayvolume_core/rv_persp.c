@@ -8,6 +8,8 @@
 
 #include "rv_batch.h"
 #include "rv_common.h"
+#include "rv_row.h"
+#include "rv_slab.h"
 
 typedef struct {
     long e0[3];
@@ -16,9 +18,8 @@ typedef struct {
     int sub;                 /* lattice refinement: 1 or 3 */
 } rv_geo;
 
-/* Shells with n <= this are marched exactly: there the eye may lie outside shell n - 1, and the
- * octant of the crossing point may differ from the voxel's. */
-#define RV_EXACT_SHELLS 3
+/* Shells n <= RV_EXACT_SHELLS (rv_slab.h) are marched exactly: there the eye may lie outside
+ * shell n - 1, and the octant of the crossing point may differ from the voxel's. */
 #define RV_PREFETCH 6
 
 static void geo_init(rv_job *j, rv_geo *g)
@@ -329,11 +330,53 @@ static void copy_out(rv_job *j, long x0, long x1)
         }
 }
 
+static void exact_row(rv_job *j, const rv_slab_geo *sg, long n, long dx, long y0, long y1, long zlo, long zhi)
+{
+    rv_geo g;
+    memcpy(g.e0, sg->e0, sizeof g.e0);
+    memcpy(g.f, sg->f, sizeof g.f);
+    long rem = n - labs(dx);
+    for (long dy = y0; dy <= y1; dy++) {
+        long rz = rem - labs(dy);
+        if (rz <= zhi && rz >= zlo) exact_voxel(j, &g, dx, dy, rz);
+        if (rz > 0 && -rz >= zlo && -rz <= zhi) exact_voxel(j, &g, dx, dy, -rz);
+    }
+}
+
+typedef struct {
+    rv_slab_geo geo;
+    rv_slab_plan *plan;
+} slab_arg;
+
+static void slab_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    slab_arg *a = argp;
+    rv_slab_task(j, &a->geo, a->plan, exact_row);
+}
+
 int rv_persp_subgrid(rv_job *j);
+
+int rv_persp_slab_order(const rv_job *j)
+{
+    return j->subgrid == 1 && j->interp == RV_LINEAR && rv_row_fits(j);
+}
 
 int rv_run_persp(rv_job *j)
 {
     if (j->subgrid == 3) return rv_persp_subgrid(j);
+    if (rv_persp_slab_order(j)) {
+        rv_geo g;
+        geo_init(j, &g);
+        slab_arg a;
+        memcpy(a.geo.e0, g.e0, sizeof g.e0);
+        memcpy(a.geo.f, g.f, sizeof g.f);
+        rv_slab_prefill(j, &a.geo);
+        a.plan = rv_slab_plan_new(j, &a.geo);
+        if (!a.plan) return -1;
+        int rc = rv_parallel(j, j->nthreads, slab_task, &a);
+        rv_slab_plan_free(a.plan);
+        return rc;
+    }
     voxel_arg arg;
     geo_init(j, &arg.geo);
     arg.geo.sub = 1;
