@@ -110,3 +110,17 @@ def test_results_do_not_depend_on_thread_count():
         b = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=3)
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_exact_march_keeps_emission_proportional():
+    """Sparse random media seen through a sheared index_to_world, eye on a voxel centre: the exact
+    march's quadrature once missed C = S (1 - t) by up to 7e-6 (3.4e-6 relative)."""
+    m = np.array([[0.25, 0.075, 0], [0, 0.25, 0.05], [0.025, 0, 0.25]])
+    s = np.array([1, 0.5, 2], np.float32)
+    for seed in (4, 26, 6):
+        rng = np.random.default_rng(seed)
+        ext = (rng.uniform(0, 3, (5, 6, 4)) * (rng.uniform(size=(5, 6, 4)) < 0.5)).astype(np.float32)
+        emi = np.ascontiguousarray(ext[..., None] * s)
+        for c, t in (rc.build_exact(ext, emi, eye=(0.0, 0.0, 0.0), index_to_world=m),
+                     rc.build(ext, emi, eye=(0.0, 0.0, 0.0), index_to_world=m, interpolation="cubic")):
+            np.testing.assert_allclose(c, s * (1 - t[..., None]), atol=5e-7 * float(s.max()), rtol=0)

@@ -1,8 +1,8 @@
 """Property-based checks over random volumes, eyes and matrices.
 
-Derandomized: CI runs the same examples every time.  A random search once found a sheared
-index_to_world where even the exact march misses C = S (1 - t) by 7e-6 relative (eye on a
-voxel centre, voxel (1, 1, 1)); see the README's limitations."""
+Derandomized: CI runs the same examples every time.  (A random search once found a sheared
+index_to_world where the exact march missed C = S (1 - t) by 7e-6 relative: Gauss-Legendre's
+error on e^-tau; see test_physics.test_exact_march_keeps_emission_proportional.)"""
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

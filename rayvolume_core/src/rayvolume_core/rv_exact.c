@@ -125,15 +125,28 @@ static void piece(double h, const double cp[4], const double cq[3][4], double *t
             if (ilo > cap) break;
             continue;
         }
+        /* Gauss-Legendre, with the same rule applied to phi e^-tau, whose integral is known
+         * (e^-ilo - e^-ihi): their ratio removes the rule's error common to both, so that
+         * emission proportional to extinction gives C = S (1 - t) exactly. */
+        double add[3] = {0, 0, 0}, sphi = 0.0;
         for (int g = 0; g < 5; g++) {
             double s = lo + w * GL_X[g];
             double is = h * poly_int(cp, s);
             double e = exp(-(is > 0.0 ? is : 0.0));
+            double ph = poly(cp, s);
+            if (ph > 0.0) sphi += h * w * GL_W[g] * ph * e;
             for (int ch = 0; ch < 3; ch++) {
                 double q = poly(cq[ch], s);
-                if (q > 0.0) col[ch] += t0 * h * w * GL_W[g] * q * e;
+                if (q > 0.0) add[ch] += h * w * GL_W[g] * q * e;
             }
         }
+        double di = ihi - ilo, kappa = 1.0;
+        if (di > 1e-9 && sphi > 0.0) {
+            double want = -exp(-ilo) * expm1(-di);
+            kappa = want / sphi;
+            if (!(kappa > 0.5 && kappa < 2.0)) kappa = 1.0;   /* phi's fit went negative: keep the rule */
+        }
+        for (int ch = 0; ch < 3; ch++) col[ch] += t0 * kappa * add[ch];
         lo = hi;
         ilo = ihi;
         if (ilo > cap) break;
