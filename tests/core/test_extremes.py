@@ -66,7 +66,7 @@ def test_degenerate_grids(method, shape, view):
     assert np.abs(c - ce).max() < 0.12
 
 
-@pytest.mark.parametrize("eye", [(1e6, 3.0, 4.0), (-1e6, -1e6, 1e6), (5.0, 1e7, 5.0), (1e11, 0.0, 0.0)])
+@pytest.mark.parametrize("eye", [(1e6, 3.0, 4.0), (-1e6, -1e6, 1e6), (5.0, 1e7, 5.0), (1e11, 0.0, 0.0), (-1e11, 2.0, 2.0)])
 def test_eye_far_away(eye):
     """Geometry stays precise a million voxels away: the exact perspective result tends to the
     orthographic one, and every method stays close to the exact result."""

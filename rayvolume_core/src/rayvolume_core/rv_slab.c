@@ -144,14 +144,25 @@ rv_slab_plan *rv_slab_plan_new(const rv_job *j, const rv_slab_geo *g)
     }
     int empty0 = p->units[0].dx[0] == LONG_MIN;
     int last[2] = {empty0 ? -1 : 0, empty0 ? -1 : 0};
-    long kmax = (labs(lo) > labs(hi) ? labs(lo) : labs(hi)) + 1;
-    for (long k = 1; k <= kmax; k++) {
-        long d[2] = {h * (k + 1), -h * k};
-        for (int side = 0; side < 2; side++) {
-            if (!in_range(d[side], lo, hi)) continue;
-            p->units[c] = (rv_unit){{d[side], LONG_MIN}, last[side]};
-            last[side] = c++;
-        }
+    /* the slabs of each side in order of distance from the eye's plane, only those in the box
+     * (the eye may be 1e11 voxels away): home side 2h, 3h, ..., far side -h, -2h, ...; merged so
+     * that home slab k + 1 comes just before far slab k */
+    long home[2] = {LONG_MAX, LONG_MIN}, far[2] = {LONG_MAX, LONG_MIN};   /* ranges of |dx| */
+    for (int side = 0; side < 2; side++) {
+        long sg = side == 0 ? h : -h, first = side == 0 ? 2 : 1;
+        /* sg * t in [lo, hi] for t >= first */
+        long t0 = sg > 0 ? lo : -hi, t1 = sg > 0 ? hi : -lo;
+        if (t0 < first) t0 = first;
+        long *r = side == 0 ? home : far;
+        if (t0 <= t1) { r[0] = t0; r[1] = t1; }
+    }
+    long th = home[0], tf = far[0];
+    while (th <= home[1] || tf <= far[1]) {
+        int take_home = th <= home[1] && (tf > far[1] || th - 1 <= tf);
+        int side = take_home ? 0 : 1;
+        long dx = take_home ? h * th++ : -h * tf++;
+        p->units[c] = (rv_unit){{dx, LONG_MIN}, last[side]};
+        last[side] = c++;
     }
     if (empty0) {
         /* nothing on the eye's plane: drop unit 0 by marking it finished */
