@@ -14,13 +14,34 @@ from . import handlers, names, scene_setup
 def _oiio():
     if hasattr(bpy.utils, "expose_bundled_modules"):
         bpy.utils.expose_bundled_modules()
-    import OpenImageIO
+    try:
+        import OpenImageIO
+    except ImportError:     # the bpy 4.2 wheel bundles no OpenImageIO module
+        return None
     return OpenImageIO
+
+
+def _write_exr_blender(path, rgba):
+    """Without OpenImageIO: a scratch float image saved as 32-bit EXR, then removed."""
+    h, w, _ = rgba.shape
+    img = bpy.data.images.new("RV_bake_scratch", w, h, alpha=True, float_buffer=True)
+    try:
+        img.colorspace_settings.name = "Non-Color"      # the values go out as they are
+        img.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).reshape(-1))
+        img.filepath_raw = path
+        img.file_format = "OPEN_EXR"
+        img.save()
+    finally:
+        bpy.data.images.remove(img)
+    if not os.path.isfile(path):
+        raise OSError(f"cannot write {path}")
 
 
 def write_exr(path, rgba):
     """rgba (height, width, 4) float32, row 0 = bottom (Blender) -> EXR, row 0 = top."""
     oiio = _oiio()
+    if oiio is None:
+        return _write_exr_blender(path, rgba)
     h, w, _ = rgba.shape
     out = oiio.ImageOutput.create(path)
     if out is None:

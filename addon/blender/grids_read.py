@@ -2,13 +2,16 @@
 
 File-backed volumes are read straight from their (per-frame) file; procedural volumes (modifiers,
 geometry nodes) are written out from their evaluated grids first with Volume.grids.save(), the
-only way to reach their voxels from Python. Only the named grids are read.
+only way to reach their voxels from Python. Only the named grids are read: with the openvdb module
+Blender bundles (4.5+), else (the bpy 4.2 wheel has none) with the pure-Python logic.vdb_io.
 """
 import os
 import tempfile
 
 import bpy
 import numpy as np
+
+from ..logic import vdb_io
 
 
 class GridReadError(Exception):
@@ -21,8 +24,41 @@ def _openvdb():
     try:
         import openvdb
     except ImportError:
-        import pyopenvdb as openvdb  # Blender < 4.5
+        try:
+            import pyopenvdb as openvdb  # Blender < 4.5 (the application, not the bpy wheel)
+        except ImportError:
+            return None
     return openvdb
+
+
+def _read_openvdb(ov, obj, path, names):
+    """{name: (active box (lo, hi) or None, channels or None if unsupported, fill(array, lo))}."""
+    out = {}
+    for n in names:
+        try:
+            g = ov.read(path, n)
+        except Exception as e:  # openvdb raises its own exception types
+            raise GridReadError(f"{obj.name}: cannot read grid '{n}' from {path}: {e}") from None
+        box = g.evalActiveVoxelBoundingBox() if g.activeVoxelCount() > 0 else None
+        kind = type(g).__name__
+        channels = 3 if "Vec3" in kind else (1 if ("Float" in kind or "Double" in kind) else None)
+        out[n] = (box, channels, lambda arr, lo, g=g: g.copyToArray(arr, ijk=tuple(int(x) for x in lo)))
+    return out
+
+
+def _read_vdb_io(obj, path, names):
+    try:
+        types = {n: t for n, t, _ in vdb_io.read_header(path)[1]}
+        readable = [n for n in names if vdb_io.value_type_of(types.get(n, "")) is not None]
+        grids = vdb_io.read(path, readable)
+    except vdb_io.VDBError as e:
+        raise GridReadError(f"{obj.name}: cannot read grids {', '.join(names)}: {e}") from None
+    out = {n: (None, None, None) for n in names if n not in readable}   # warned as unsupported
+    for n, g in grids.items():
+        def fill(arr, lo, g=g):
+            arr[...] = g.to_dense(lo, arr.shape[:3])
+        out[n] = (g.active_bbox(), g.channels, fill)
+    return out
 
 
 def _is_procedural(obj):
@@ -69,12 +105,7 @@ def read(obj, depsgraph, names):
         if not wanted:
             listed = ", ".join(sorted(names)) or "none"
             raise GridReadError(f"{obj.name}: none of the grids the material reads ({listed}) exist")
-        vdb = {}
-        for n in wanted:
-            try:
-                vdb[n] = ov.read(path, n)
-            except Exception as e:  # openvdb raises its own exception types
-                raise GridReadError(f"{obj.name}: cannot read grid '{n}' from {path}: {e}") from None
+        vdb = _read_openvdb(ov, obj, path, wanted) if ov else _read_vdb_io(obj, path, wanted)
         first = available[wanted[0]]
         first.load()
         matrix = [list(r) for r in first.matrix_object]
@@ -83,20 +114,19 @@ def read(obj, depsgraph, names):
             if any(abs(a - b) > 1e-6 for ra, rb in zip(matrix, available[n].matrix_object) for a, b in zip(ra, rb)):
                 warnings.append(f"{obj.name}: grid '{n}' has another transform than '{wanted[0]}'; "
                                 "it is read voxel-for-voxel")
-        boxes = [g.evalActiveVoxelBoundingBox() for g in vdb.values() if g.activeVoxelCount() > 0]
+        boxes = [box for box, _, _ in vdb.values() if box is not None]
         if not boxes:
             raise GridReadError(f"{obj.name}: the grids are empty")
         lo = np.min([b[0] for b in boxes], axis=0) - 1
         hi = np.max([b[1] for b in boxes], axis=0) + 1
         shape = tuple(int(x) for x in hi - lo + 1)
         arrays = {}
-        for n, g in vdb.items():
-            channels = 3 if "Vec3" in type(g).__name__ else 1
+        for n, (_, channels, fill) in vdb.items():
             arr = np.zeros(shape + ((3,) if channels == 3 else ()), dtype=np.float32)
-            if "Float" in type(g).__name__ or channels == 3 or "Double" in type(g).__name__:
-                g.copyToArray(arr, ijk=tuple(int(x) for x in lo))
+            if channels:
+                fill(arr, lo)
             else:
-                warnings.append(f"{obj.name}: grid '{n}' of type {type(g).__name__} is not supported, read as 0")
+                warnings.append(f"{obj.name}: grid '{n}' is of a type that is not supported, read as 0")
             arrays[n] = arr
         return {"grids": arrays, "origin": tuple(int(x) for x in lo), "shape": shape,
                 "matrix_object": matrix, "warnings": warnings, "path": path}

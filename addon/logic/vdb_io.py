@@ -418,6 +418,14 @@ def _read_grid(r, name, gtype, half, compression_from_header, version):
     return grid
 
 
+def value_type_of(grid_type):
+    """'float' for 'Tree_float_5_4_3' etc.; None for a type this module cannot read."""
+    if grid_type.endswith(HALF_SUFFIX):
+        grid_type = grid_type[:-len(HALF_SUFFIX)]
+    vt = grid_type[5:-6] if grid_type.startswith("Tree_") and grid_type.endswith("_5_4_3") else None
+    return vt if vt in VALUE_TYPES else None
+
+
 def read_header(path):
     """-> (file metadata, [(grid name, grid type, end offset)]): names and types only."""
     return _scan(path, None)[:2]
@@ -454,7 +462,7 @@ def _scan(path, names):
         name = unique.split("\x1e")[0]
         half = gtype.endswith(HALF_SUFFIX)
         base = gtype[:-len(HALF_SUFFIX)] if half else gtype
-        vt = base[5:-6] if base.startswith("Tree_") and base.endswith("_5_4_3") else None
+        vt = value_type_of(base)
         listing.append((name, base, end))
         take = (vt in VALUE_TYPES) if wanted is None else (name in wanted)
         if take and name not in grids:

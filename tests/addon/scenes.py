@@ -5,16 +5,29 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from addon.logic import vdb_io
+
 
 def openvdb():
+    """Blender's bundled openvdb module, or None (the bpy 4.2 wheel has none: use vdb_io)."""
+    if not hasattr(bpy.utils, "expose_bundled_modules"):
+        return None
     bpy.utils.expose_bundled_modules()
-    import openvdb as ov
+    try:
+        import openvdb as ov
+    except ImportError:
+        return None
     return ov
 
 
 def write_vdb(path, grids, voxel_size=0.1, ijk=(0, 0, 0)):
     """grids: {name: float32 (nx,ny,nz) array}; voxel (i,j,k) centre at voxel_size*(ijk+(i,j,k))."""
     ov = openvdb()
+    if ov is None:
+        vdb_io.write(str(path), [vdb_io.Grid.from_dense(name, np.asarray(arr, np.float32), ijk=ijk,
+                                                        voxel_size=voxel_size)
+                                 for name, arr in grids.items()])
+        return str(path)
     out = []
     for name, arr in grids.items():
         g = ov.FloatGrid()
@@ -24,6 +37,22 @@ def write_vdb(path, grids, voxel_size=0.1, ijk=(0, 0, 0)):
         out.append(g)
     ov.write(str(path), grids=out)
     return str(path)
+
+
+def index_to_world(path, name, ijk):
+    """The file's own index -> object transform of a grid (openvdb's, or vdb_io's without it)."""
+    ov = openvdb()
+    if ov is None:
+        return tuple(vdb_io.read(path, [name])[name].index_to_world(ijk))
+    return ov.read(path, name).transform.indexToWorld(tuple(float(x) for x in ijk))
+
+
+def active_dim(path, name):
+    ov = openvdb()
+    if ov is None:
+        lo, hi = vdb_io.read(path, [name])[name].active_bbox()
+        return tuple(int(x) for x in hi - lo + 1)
+    return tuple(ov.read(path, name).evalActiveVoxelDim())
 
 
 def ball(n=24, radius=0.45, soft=0.15, value=1.0):
@@ -179,8 +208,21 @@ def render_exr(scene, path):
 
 
 def read_exr(path):
-    bpy.utils.expose_bundled_modules()
-    import OpenImageIO as oiio
+    """Linear RGB (height, width, 3), top row first; Blender's own loader without OpenImageIO."""
+    if hasattr(bpy.utils, "expose_bundled_modules"):
+        bpy.utils.expose_bundled_modules()
+    try:
+        import OpenImageIO as oiio
+    except ImportError:         # the bpy 4.2 wheel
+        img = bpy.data.images.load(path, check_existing=False)
+        try:
+            img.colorspace_settings.name = "Non-Color"
+            w, h = img.size
+            px = np.empty(w * h * img.channels, np.float32)
+            img.pixels.foreach_get(px)
+            return px.reshape(h, w, img.channels)[::-1, :, :3].copy()
+        finally:
+            bpy.data.images.remove(img)
     inp = oiio.ImageInput.open(path)
     px = inp.read_image("float")
     inp.close()

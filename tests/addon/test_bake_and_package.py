@@ -62,12 +62,17 @@ assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_de
 assert "bl_ext.user_default.rayvolume" in bpy.context.preferences.addons.keys()
 bpy.ops.wm.read_homefile(use_empty=True)   # (factory settings would disable the extension)
 assert hasattr(bpy.ops.rayvolume, "setup")
-bpy.utils.expose_bundled_modules()
-import openvdb
-g = openvdb.FloatGrid()
-g.copyFromArray(np.ones((6, 6, 6), np.float32))
-g.name = "density"
-openvdb.write(vdb, grids=[g])
+try:
+    bpy.utils.expose_bundled_modules()
+    import openvdb
+except (AttributeError, ImportError):   # bpy 4.2: the packaged add-on's own VDB writer
+    from bl_ext.user_default.rayvolume.logic import vdb_io
+    vdb_io.write(vdb, [vdb_io.Grid.from_dense("density", np.ones((6, 6, 6), np.float32))])
+else:
+    g = openvdb.FloatGrid()
+    g.copyFromArray(np.ones((6, 6, 6), np.float32))
+    g.name = "density"
+    openvdb.write(vdb, grids=[g])
 vol = bpy.data.volumes.new("Fog"); vol.filepath = vdb
 ob = bpy.data.objects.new("Fog", vol); bpy.context.scene.collection.objects.link(ob)
 m = bpy.data.materials.new("M")

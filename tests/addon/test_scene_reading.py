@@ -17,10 +17,8 @@ def _eye_world_check(obj, cam, vdb_path):
     a2w = camera_math.array_to_world(obj.evaluated_get(dg).matrix_world, data["matrix_object"], data["origin"])
     view = camera_math.view_in_index_space(a2w, cam.evaluated_get(dg).matrix_world, False)
     # Independent route: OpenVDB's own index -> object transform, then Blender's object matrix.
-    ov = S.openvdb()
-    g = ov.read(vdb_path, "density")
     ijk = np.asarray(data["origin"], float) + view["eye"]
-    p_obj = Vector(g.transform.indexToWorld(tuple(float(x) for x in ijk)))
+    p_obj = Vector(S.index_to_world(vdb_path, "density", ijk))
     p_world = obj.matrix_world @ p_obj
     assert (p_world - cam.matrix_world.translation).length < 1e-4
     return view, data
@@ -71,8 +69,7 @@ def test_only_used_grids_are_read(addon_on, tmp_path):
     data = grids_read.read(obj, bpy.context.evaluated_depsgraph_get(), needed)
     assert set(data["grids"]) == {"density"}
     # The array covers the active box plus one voxel of background on each side.
-    assert data["shape"] == tuple(int(x) for x in np.array(
-        S.openvdb().read(path, "density").evalActiveVoxelDim()) + 2)
+    assert data["shape"] == tuple(int(x) + 2 for x in S.active_dim(path, "density"))
 
 
 def test_procedural_volume_through_evaluated_grids(addon_on, tmp_path):
