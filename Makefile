@@ -39,10 +39,11 @@ demo: core
 extension: core
 	$(VPY) tools/build_extension.py
 
-# The add-on's tests against Blender 4.5 LTS (bpy 4.5.x), in a venv of its own. (The bpy 4.2
-# wheel ships no openvdb module, so no volume can be read or even written there.)
-COMPAT_BPY ?= 4.5.15
-COMPAT := .venv-compat
+# The add-on's tests against Blender 4.2 LTS (bpy 4.2.x), in a venv of its own. That wheel ships
+# no openvdb or OpenImageIO module: VDBs go through addon/logic/vdb_io.py, EXRs through Blender.
+# Another LTS: make test-compat COMPAT_BPY=4.5.15 COMPAT=.venv-compat45
+COMPAT_BPY ?= 4.2.23
+COMPAT ?= .venv-compat
 $(COMPAT)/.stamp-$(COMPAT_BPY):
 	@bash tools/ensure_system_deps.sh
 	test -x $(COMPAT)/bin/python || $(PY) -m venv $(COMPAT)

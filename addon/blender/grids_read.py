@@ -72,6 +72,11 @@ def source_of(obj, depsgraph):
     if not grids.is_loaded:
         grids.load()
     if grids.error_message:
+        # Blender 4.2 keeps the error of a file it tried for an earlier state (a sequence still
+        # being set up, for one) after the right frame's file loaded: load once more to be sure.
+        grids.unload()
+        grids.load()
+    if grids.error_message:
         raise GridReadError(f"{obj.name}: {grids.error_message}")
     if not _is_procedural(obj) and obj.data.filepath:
         path = bpy.path.abspath(grids.frame_filepath or obj.data.filepath, library=obj.data.library)

@@ -7,15 +7,37 @@ TOLERANCE = 1e-4  # values below become inactive background, which keeps the fil
 
 
 def _openvdb():
+    """Blender's bundled openvdb module, or None (the bpy 4.2 wheel has none)."""
     import bpy
+    if not hasattr(bpy.utils, "expose_bundled_modules"):
+        return None
     bpy.utils.expose_bundled_modules()  # makes Blender's bundled openvdb importable in the bpy module
-    import openvdb
+    try:
+        import openvdb
+    except ImportError:
+        return None
     return openvdb
+
+
+def _pure():
+    """The add-on's pure-Python OpenVDB reader/writer (addon/logic/vdb_io.py), loaded by path."""
+    import importlib.util
+    src = Path(__file__).resolve().parents[2] / "addon" / "logic" / "vdb_io.py"
+    spec = importlib.util.spec_from_file_location("rayvolume_vdb_io", src)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def read_vdb(path):
     """{grid name: (index of the active bounding box's minimum corner, dense float32 array over it)}."""
     ov = _openvdb()
+    if ov is None:
+        out = {}
+        for name, g in _pure().read(str(path)).items():
+            lo, hi = g.active_bbox()
+            out[name] = (tuple(int(x) for x in lo), g.to_dense(lo, hi - lo + 1))
+        return out
     grids, _ = ov.readAll(str(path))
     out = {}
     for g in grids:
@@ -37,6 +59,9 @@ def write_vdb(path, grids, voxel_size):
         arr = np.ascontiguousarray(arr, dtype=np.float32)
         if arr.ndim != 3 or not np.all(np.isfinite(arr)) or arr.min() < 0.0:
             raise ValueError(f"grid {name!r}: need a finite, non-negative 3D array, got shape {arr.shape}")
+        if ov is None:
+            out.append(_pure().Grid.from_dense(name, arr, voxel_size=voxel_size, tolerance=TOLERANCE))
+            continue
         g = ov.FloatGrid()
         g.copyFromArray(arr, tolerance=TOLERANCE)
         g.name = name
@@ -44,7 +69,10 @@ def write_vdb(path, grids, voxel_size):
         out.append(g)
     path = Path(path)
     tmp = path.with_suffix(".tmp.vdb")
-    ov.write(str(tmp), grids=out)
+    if ov is None:
+        _pure().write(str(tmp), out)
+    else:
+        ov.write(str(tmp), grids=out)
     if path.exists() and _same_voxels(tmp, path, voxel_size):
         tmp.unlink()
     else:
@@ -56,7 +84,10 @@ def _same_voxels(a, b, voxel_size):
     try:
         ga, gb = read_vdb(a), read_vdb(b)
         ov = _openvdb()
-        sizes = {g.transform.voxelSize()[0] for g in ov.readAll(str(b))[0]}
+        if ov is None:
+            sizes = {float(g.voxel_size()[0]) for g in _pure().read(str(b)).values()}
+        else:
+            sizes = {g.transform.voxelSize()[0] for g in ov.readAll(str(b))[0]}
     except (OSError, RuntimeError, ValueError):
         return False
     return (len(sizes) == 1 and np.isclose(sizes.pop(), voxel_size) and ga.keys() == gb.keys()
