@@ -18,6 +18,14 @@ class GridReadError(Exception):
     pass
 
 
+# Where Blender's renderers put a grid's voxel (i, j, k), in index space: at the integer index
+# (OpenVDB's convention) from Blender 5.0 on; Blender 4.x, Cycles and Eevee alike, render it half a
+# voxel further along each index axis (measured on 4.2.23: Cycles with the volume moved by -1/2
+# voxel matches Cycles 5.0 at 71 dB, unmoved 35 dB). The ray-volume follows the renderer it is
+# composited with. A rendering convention with no RNA to ask, hence the version test.
+RENDER_INDEX_OFFSET = 0.0 if bpy.app.version >= (5, 0, 0) else 0.5
+
+
 def _openvdb():
     if hasattr(bpy.utils, "expose_bundled_modules"):
         bpy.utils.expose_bundled_modules()
@@ -61,6 +69,12 @@ def _read_vdb_io(obj, path, names):
     return out
 
 
+def _translation(d):
+    t = np.eye(4)
+    t[:3, 3] = d
+    return t
+
+
 def _is_procedural(obj):
     return any(m.show_render or m.show_viewport for m in obj.modifiers)
 
@@ -94,7 +108,8 @@ def source_of(obj, depsgraph):
 
 def read(obj, depsgraph, names):
     """-> dict with 'grids' {name: float32 array}, 'origin' (grid index of array index 0),
-    'shape', 'matrix_object' (grid index -> object space, of the first grid), 'warnings', 'path'.
+    'shape', 'matrix_object' (grid index -> object space of the first grid, as this Blender renders
+    it: see RENDER_INDEX_OFFSET), 'warnings', 'path'.
 
     Arrays cover the union of the active voxel boxes of the read grids plus one voxel of
     background (0) on every side, so the trilinear medium's fall-off to zero is inside them.
@@ -113,10 +128,11 @@ def read(obj, depsgraph, names):
         vdb = _read_openvdb(ov, obj, path, wanted) if ov else _read_vdb_io(obj, path, wanted)
         first = available[wanted[0]]
         first.load()
-        matrix = [list(r) for r in first.matrix_object]
+        raw = [list(r) for r in first.matrix_object]
+        matrix = (np.array(raw, float) @ _translation(RENDER_INDEX_OFFSET)).tolist()
         for n in wanted[1:]:
             available[n].load()
-            if any(abs(a - b) > 1e-6 for ra, rb in zip(matrix, available[n].matrix_object) for a, b in zip(ra, rb)):
+            if any(abs(a - b) > 1e-6 for ra, rb in zip(raw, available[n].matrix_object) for a, b in zip(ra, rb)):
                 warnings.append(f"{obj.name}: grid '{n}' has another transform than '{wanted[0]}'; "
                                 "it is read voxel-for-voxel")
         boxes = [box for box, _, _ in vdb.values() if box is not None]

@@ -17,7 +17,8 @@ def _eye_world_check(obj, cam, vdb_path):
     a2w = camera_math.array_to_world(obj.evaluated_get(dg).matrix_world, data["matrix_object"], data["origin"])
     view = camera_math.view_in_index_space(a2w, cam.evaluated_get(dg).matrix_world, False)
     # Independent route: OpenVDB's own index -> object transform, then Blender's object matrix.
-    ijk = np.asarray(data["origin"], float) + view["eye"]
+    # (Blender 4.x renders voxel (i, j, k) at index (i, j, k) + 1/2: the add-on follows it.)
+    ijk = np.asarray(data["origin"], float) + view["eye"] + grids_read.RENDER_INDEX_OFFSET
     p_obj = Vector(S.index_to_world(vdb_path, "density", ijk))
     p_world = obj.matrix_world @ p_obj
     assert (p_world - cam.matrix_world.translation).length < 1e-4
@@ -44,7 +45,7 @@ def test_eye_in_index_space(addon_on, tmp_path, case):
     view, data = _eye_world_check(obj, cam, path)
     if case == "plain":
         # Hand computation: voxel size 0.25, array index 0 = grid index origin.
-        expect = np.array([4.0, -3.0, 2.0]) / 0.25 - np.array(data["origin"])
+        expect = np.array([4.0, -3.0, 2.0]) / 0.25 - np.array(data["origin"]) - grids_read.RENDER_INDEX_OFFSET
         assert np.allclose(view["eye"], expect, atol=1e-5)
 
 
