@@ -370,7 +370,7 @@ def _read_internal(r, ctx, origin, level, grid, leaves):
     values = _read_compressed(r, ctx, n, value_mask)
     tiles = np.flatnonzero(~child_mask)
     # Only tiles that are active or differ from the background matter to a dense copy.
-    differ = np.any((values[tiles] != ctx[4]).reshape(len(tiles), -1), axis=1) | value_mask[tiles]
+    differ = np.any((values[tiles] != ctx[4]).reshape(len(tiles), ctx[1]), axis=1) | value_mask[tiles]
     for off in tiles[differ]:
         grid.tiles.append((tuple(origin + _origin_of(off, log2, child_log2)), 1 << child_log2,
                            values[off].copy(), bool(value_mask[off])))

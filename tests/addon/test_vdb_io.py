@@ -197,3 +197,12 @@ def test_ours_reads_openvdb(tmp_path, half):
         assert np.allclose(ours[name].index_to_world((1, 2, 3)), og.transform.indexToWorld((1, 2, 3)))
     tile = ours["d"].to_dense((-300, -300, -300), (4, 4, 4))
     assert np.all(tile == 2.5)
+
+
+def test_internal_node_without_tiles(tmp_path):
+    """A 128^3 block fills one level-1 internal node with 4096 leaves: no tile left in it."""
+    a = np.linspace(0.5, 1.5, 128 ** 3, dtype=np.float32).reshape(128, 128, 128)
+    path = vdb_io.write(tmp_path / "full.vdb", [vdb_io.Grid.from_dense("density", a, ijk=(-128, 0, 128))])
+    g = vdb_io.read(path)["density"]
+    assert len(g.leaf_origins) == 4096 and g.active_voxel_count() == a.size
+    assert np.array_equal(g.to_dense((-128, 0, 128), a.shape), a)
