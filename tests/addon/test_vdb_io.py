@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import scenes as S
+from addon.blender import grids_read
 from addon.logic import vdb_io
 
 
@@ -93,10 +94,12 @@ def test_blender_loads_ours_and_ours_reads_blenders(empty_blend, tmp_path):
     g.load()
     assert np.allclose(np.array([list(r) for r in g.matrix_object]), m, atol=1e-6)
     # Blender's bounds: the corners of the leaf nodes (8^3 voxels) holding active voxels, widened by
-    # half a voxel, mapped to object space.
+    # half a voxel, mapped to object space (Blender 4.x, which renders voxels half a voxel off:
+    # the leaf index box itself, not widened).
     lo, hi = (np.array(x) for x in _box(keep, ijk))
     lo, hi = (lo // 8) * 8, (hi // 8) * 8 + 7
-    corners = np.array([[(lo, hi)[c][i] + (-0.5, 0.5)[c] for i, c in enumerate(cs)]
+    widen = (-0.5, 0.5) if grids_read.RENDER_INDEX_OFFSET == 0 else (0.0, 0.0)
+    corners = np.array([[(lo, hi)[c][i] + widen[c] for i, c in enumerate(cs)]
                         for cs in itertools.product((0, 1), repeat=3)])
     world = corners @ m[:3, :3].T + m[:3, 3]
     bb = np.array([list(v) for v in ob.bound_box])
