@@ -9,6 +9,9 @@ import bpy
 import numpy as np
 
 from . import handlers, names, scene_setup
+from .volume_update import RGB_IMAGE
+
+KINDS = ("atlas", RGB_IMAGE)   # the atlas, and the RGB transmittance one where absorption is coloured
 
 
 def _oiio():
@@ -35,6 +38,11 @@ def write_exr(path, rgba):
         raise OSError(f"cannot write {path}")
 
 
+def _images(src):
+    imgs = (bpy.data.images.get(names.per_volume(k, src)) for k in KINDS)
+    return [i for i in imgs if i is not None and names.tagged(i)]
+
+
 def bake(context, start, end, folder):
     scene = context.scene
     folder = bpy.path.abspath(folder)
@@ -50,12 +58,11 @@ def bake(context, start, end, folder):
             handlers.update_scene(scene, context.evaluated_depsgraph_get())
             for hull in hulls:
                 src = hull[names.SOURCE_KEY]
-                img = bpy.data.images[names.per_volume("atlas", src)]
-                w, h = img.size
-                px = np.empty(w * h * 4, dtype=np.float32)
-                img.pixels.foreach_get(px)
-                write_exr(os.path.join(folder, f"{names.per_volume('atlas', src)}_{f:04d}.exr"),
-                          px.reshape(h, w, 4))
+                for img in _images(src):
+                    w, h = img.size
+                    px = np.empty(w * h * 4, dtype=np.float32)
+                    img.pixels.foreach_get(px)
+                    write_exr(os.path.join(folder, f"{img.name}_{f:04d}.exr"), px.reshape(h, w, 4))
                 grp = bpy.data.node_groups[names.per_volume("sampler", src)]
                 for n in grp.nodes:
                     if n.name.startswith("RV_") and n.bl_idname == "ShaderNodeValue":
@@ -72,11 +79,11 @@ def bake(context, start, end, folder):
         wm.progress_end()
     for hull in hulls:
         src = hull[names.SOURCE_KEY]
-        img = bpy.data.images[names.per_volume("atlas", src)]
-        img.source = "SEQUENCE"
-        img.filepath = os.path.join(folder, f"{names.per_volume('atlas', src)}_{start:04d}.exr")
-        img.colorspace_settings.name = "Non-Color"
-        img.alpha_mode = "CHANNEL_PACKED"
+        for img in _images(src):
+            img.source = "SEQUENCE"
+            img.filepath = os.path.join(folder, f"{img.name}_{start:04d}.exr")
+            img.colorspace_settings.name = "Non-Color"
+            img.alpha_mode = "CHANNEL_PACKED"
         grp = bpy.data.node_groups[names.per_volume("sampler", src)]
         for n in grp.nodes:
             if n.bl_idname == "ShaderNodeTexImage":

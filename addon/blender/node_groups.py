@@ -16,35 +16,42 @@ from . import names
 from .node_wiring import Wiring
 
 CONSTANTS = ("nx", "ny", "nz", "cols", "width", "height")
+RGB_OUTPUT = "Transmittance RGB"   # sampler output, only in the coloured-absorption variant
 HULL_INDEX_ATTRIBUTE = "rv_index"
 
 
-def _stale(group):
-    return group.get(names.TAG) != names.NODE_VERSION
+VARIANT_KEY = "rayvolume_variant"   # '' grey, 'rgb': per-channel transmittance (second image)
 
 
-def _get_or_create(name, builder, *args):
+def _stale(group, variant=""):
+    return group.get(names.TAG) != names.NODE_VERSION or group.get(VARIANT_KEY, "") != variant
+
+
+def _get_or_create(name, builder, *args, variant=""):
     group = bpy.data.node_groups.get(name)
     if group is not None and not names.tagged(group):
         raise RuntimeError(f"a node group named '{name}' exists and is not the add-on's")
     if group is None:
         group = bpy.data.node_groups.new(name, "ShaderNodeTree")
-    elif not _stale(group):
+    elif not _stale(group, variant):
         return group
     # Rebuild in place: users of the group (materials) keep pointing at the same datablock.
     group.nodes.clear()
     group.interface.clear()
     builder(group, *args)
     names.tag(group)
+    group[VARIANT_KEY] = variant
     return group
 
 
 # -- sampler -------------------------------------------------------------------------------------
-def _build_sampler(group, image):
+def _build_sampler(group, image, image_rgb=None):
     iface = group.interface
     iface.new_socket("Index", in_out="INPUT", socket_type="NodeSocketVector")
     iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
     iface.new_socket("Transmittance", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    if image_rgb is not None:
+        iface.new_socket(RGB_OUTPUT, in_out="OUTPUT", socket_type="NodeSocketColor")
     w = Wiring(group)
     gin = w.node("NodeGroupInput")
     out = w.node("NodeGroupOutput")
@@ -74,10 +81,21 @@ def _build_sampler(group, image):
     def fetch(ox, oy, kz, jy):
         u = w.math("DIVIDE", w.math("ADD", w.math("ADD", ox, kz), 0.5), k["width"])
         v = w.math("DIVIDE", w.math("ADD", w.math("ADD", oy, jy), 0.5), k["height"])
+        uv = w.combine(u, v, 0.0)
         tex = w.node("ShaderNodeTexImage", interpolation="Closest", extension="EXTEND")
         tex.image = image
-        w.feed(tex.inputs["Vector"], w.combine(u, v, 0.0))
-        return tex.outputs["Color"], tex.outputs["Alpha"]
+        w.feed(tex.inputs["Vector"], uv)
+        if image_rgb is None:
+            return tex.outputs["Color"], tex.outputs["Alpha"], None
+        # The RGB transmittance image has the same layout: same texel, same weights.
+        trgb = w.node("ShaderNodeTexImage", name=f"RV_rgb_fetch{len(rgb_fetches)}",
+                      interpolation="Closest", extension="EXTEND")
+        rgb_fetches.append(trgb)
+        trgb.image = image_rgb
+        w.feed(trgb.inputs["Vector"], uv)
+        return tex.outputs["Color"], tex.outputs["Alpha"], trgb.outputs["Color"]
+
+    rgb_fetches = []
 
     slices = []
     for kx in (lox, hix):   # the atlas is sliced along x (see logic/atlas.py)
@@ -85,26 +103,36 @@ def _build_sampler(group, image):
         col = w.math("SUBTRACT", kx, w.math("MULTIPLY", row, k["cols"]))
         ox = w.math("MULTIPLY", col, k["nz"])
         oy = w.math("MULTIPLY", row, k["ny"])
-        c00, a00 = fetch(ox, oy, loz, loy)
-        c10, a10 = fetch(ox, oy, hiz, loy)
-        c01, a01 = fetch(ox, oy, loz, hiy)
-        c11, a11 = fetch(ox, oy, hiz, hiy)
+        c00, a00, t00 = fetch(ox, oy, loz, loy)
+        c10, a10, t10 = fetch(ox, oy, hiz, loy)
+        c01, a01, t01 = fetch(ox, oy, loz, hiy)
+        c11, a11, t11 = fetch(ox, oy, hiz, hiy)
         c = w.vlerp(w.vlerp(c00, c10, fz), w.vlerp(c01, c11, fz), fy)
         a = w.lerp(w.lerp(a00, a10, fz), w.lerp(a01, a11, fz), fy)
-        slices.append((c, a))
+        trgb = None if image_rgb is None else w.vlerp(w.vlerp(t00, t10, fz), w.vlerp(t01, t11, fz), fy)
+        slices.append((c, a, trgb))
     c = w.vlerp(slices[0][0], slices[1][0], fx)
     a = w.lerp(slices[0][1], slices[1][1], fx)
+    if image_rgb is not None:
+        trgb = w.vlerp(slices[0][2], slices[1][2], fx)
+        # Outside the grid: t = (1, 1, 1).
+        w.feed(out.inputs[RGB_OUTPUT], w.vmath("MULTIPLY_ADD", w.combine(inside, inside, inside),
+                                               w.vmath("SUBTRACT", trgb, (1.0, 1.0, 1.0)), (1.0, 1.0, 1.0)))
     # Outside the grid: C = 0, t = 1 (the hull in front composites instead).
     w.feed(out.inputs["Color"], w.vmath("SCALE", c, inside))
     w.feed(out.inputs["Transmittance"], w.math("MULTIPLY_ADD", inside, w.math("SUBTRACT", a, 1.0), 1.0))
 
 
-def sampler_group(volume_object, image):
-    g = _get_or_create(names.per_volume("sampler", volume_object.name), _build_sampler, image)
-    # Keep the image current even if the group was not rebuilt.
+def sampler_group(volume_object, image, image_rgb=None):
+    """image_rgb: the per-channel transmittance atlas (coloured absorption only), or None."""
+    g = _get_or_create(names.per_volume("sampler", volume_object.name), _build_sampler, image, image_rgb,
+                       variant="" if image_rgb is None else "rgb")
+    # Keep the images current even if the group was not rebuilt.
     for n in g.nodes:
-        if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
-            n.image = image
+        if n.bl_idname == "ShaderNodeTexImage":
+            want = image_rgb if n.name.startswith("RV_rgb_fetch") else image
+            if n.image != want:
+                n.image = want
     return g
 
 
@@ -179,8 +207,13 @@ def _build_composite(group, sampler, volume_object):
 
 
 def composite_group(volume_object, sampler):
-    g = _get_or_create(names.per_volume("composite", volume_object.name), _build_composite, sampler,
-                       volume_object)
+    """The grey composite, or the per-channel one when the sampler carries RGB transmittance."""
+    rgb = RGB_OUTPUT in sampler.interface.items_tree
+    if rgb:
+        from . import composite_rgb
+    g = _get_or_create(names.per_volume("composite", volume_object.name),
+                       composite_rgb.build if rgb else _build_composite, sampler, volume_object,
+                       variant="rgb" if rgb else "")
     g.nodes["RV_sampler"].node_tree = sampler
     g.nodes["RV_coords"].object = volume_object
     return g
@@ -204,7 +237,8 @@ def build_hull_tree(material, sampler):
     em.inputs["Strength"].default_value = 1.0
     tr = w.node("ShaderNodeBsdfTransparent")
     t = samp.outputs["Transmittance"]
-    w.feed(tr.inputs["Color"], w.combine(t, t, t))
+    t_rgb = samp.outputs.get(RGB_OUTPUT)    # coloured absorption: t per channel
+    w.feed(tr.inputs["Color"], w.combine(t, t, t) if t_rgb is None else t_rgb)
     add = w.node("ShaderNodeAddShader")
     w.feed(add.inputs[0], em.outputs[0])
     w.feed(add.inputs[1], tr.outputs[0])
@@ -216,3 +250,4 @@ def build_hull_tree(material, sampler):
     out_e.is_active_output = True
     out_c.is_active_output = True
     names.tag(material)
+    material[VARIANT_KEY] = "" if t_rgb is None else "rgb"

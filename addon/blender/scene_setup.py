@@ -18,8 +18,8 @@ def _collection(scene):
     return coll
 
 
-def _image(obj):
-    name = names.per_volume("atlas", obj.name)
+def _image(obj, kind="atlas"):
+    name = names.per_volume(kind, obj.name)
     img = bpy.data.images.get(name)
     if img is None:
         img = bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True)
@@ -29,6 +29,17 @@ def _image(obj):
     img.alpha_mode = "CHANNEL_PACKED"
     img.use_half_precision = False
     return img
+
+
+def _rgb_image(scene, depsgraph, obj):
+    """The transmittance image if the volume's absorption is coloured (created here, in setup,
+    never in a handler); removes a stale one when it is grey now."""
+    if volume_update.is_coloured(scene, depsgraph, obj):
+        return _image(obj, volume_update.RGB_IMAGE)
+    old = bpy.data.images.get(names.per_volume(volume_update.RGB_IMAGE, obj.name))
+    if old is not None and names.tagged(old):
+        bpy.data.images.remove(old)
+    return None
 
 
 def _hull(scene, obj, sampler):
@@ -43,7 +54,9 @@ def _hull(scene, obj, sampler):
         mat = names.tag(bpy.data.materials.new(name))
     if not mat.use_nodes:  # always on in Blender 5, needed on 4.2
         mat.use_nodes = True
-    if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4:
+    variant = "rgb" if node_groups.RGB_OUTPUT in sampler.interface.items_tree else ""
+    if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4 \
+            or mat.get(node_groups.VARIANT_KEY, "") != variant:
         node_groups.build_hull_tree(mat, sampler)
     # BLENDED with back faces: the far side of the hull carries C(z_e) and t(z_e) (METHOD.md 4).
     mat.surface_render_method = "BLENDED"
@@ -120,7 +133,9 @@ def setup(scene, depsgraph):
     for obj in volumes:
         try:
             image = _image(obj)
-            sampler = node_groups.sampler_group(obj, image)
+            # Coloured absorption: a second atlas, same layout, with RGB transmittance.
+            image_rgb = _rgb_image(scene, depsgraph, obj)
+            sampler = node_groups.sampler_group(obj, image, image_rgb)
             composite = node_groups.composite_group(obj, sampler)
             hull = _hull(scene, obj, sampler)
             st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
@@ -142,7 +157,7 @@ def setup(scene, depsgraph):
 def _parts(volume_name):
     for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
                        ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
-                       ("atlas", bpy.data.images)):
+                       ("atlas", bpy.data.images), (volume_update.RGB_IMAGE, bpy.data.images)):
         db = coll.get(names.per_volume(kind, volume_name))
         if db is not None and names.tagged(db):
             yield coll, db

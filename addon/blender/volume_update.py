@@ -17,6 +17,7 @@ from . import grids_read, material_read, names, node_groups, props
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
 build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
+RGB_IMAGE = "transmittance"   # names.per_volume kind of the per-channel transmittance atlas
 
 
 class VolumeError(Exception):
@@ -70,10 +71,12 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
     )
 
 
-def _read_and_evaluate(obj, depsgraph, desc, data_key):
+def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
     cached = _grid_cache.get(obj.name)
     desc_key = json.dumps(desc, sort_keys=True)
-    if cached is not None and cached[0] == (data_key, desc_key):
+    # A grey result serves both requests; a coloured one only the kind (RGB or grey) asked for.
+    if cached is not None and cached[0][:2] == (data_key, desc_key) \
+            and (cached[0][2] == rgb or not cached[0][3]):
         return cached[1:], 0.0
     t0 = time.perf_counter()
     needed = material_eval.required_grids(desc)
@@ -81,9 +84,9 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key):
         data = grids_read.read(obj, depsgraph, needed)
     except grids_read.GridReadError as e:
         raise VolumeError(str(e)) from None
-    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"])
+    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"], rgb=rgb)
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
-    _grid_cache[obj.name] = ((data_key, desc_key), data, ext, emi, warn)
+    _grid_cache[obj.name] = ((data_key, desc_key, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
 
 
@@ -131,7 +134,7 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
         frame = [tuple(v) for v in cam.data.view_frame(scene=scene)]
         box = frustum.visible_box(shape, a2cam, frame, ortho, cam.data.clip_start, cam.data.clip_end)
     empty_c = lambda: np.zeros(shape + (3,), dtype=np.float32)  # noqa: E731
-    empty_t = lambda: np.ones(shape, dtype=np.float32)  # noqa: E731
+    empty_t = lambda: np.ones(shape + ext.shape[3:], dtype=np.float32)  # noqa: E731 (RGB t: 4D)
     if box is None:     # nothing of the volume is in view
         return empty_c(), empty_t(), 0
     lo, hi = box
@@ -154,22 +157,39 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     return color, trans, int(np.prod(c.shape[:3]))
 
 
-def update(scene, depsgraph, obj, hull, image, sampler, force=False):
-    """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
-    camera = active_camera(scene)
-    if camera is None:
-        raise VolumeError(f"{obj.name}: the scene has no camera")
+def _material(obj):
     mat = volume_material(obj)
     if mat is None:
         raise VolumeError(f"{obj.name}: the volume has no material")
     desc, warn0 = material_read.describe(mat, "CYCLES")
     if desc is None:
         raise VolumeError(f"{obj.name}: " + "; ".join(warn0))
+    return desc, warn0
+
+
+def is_coloured(scene, depsgraph, obj):
+    """Whether the volume's extinction differs between channels (setup then adds the RGB
+    transmittance image). Reads and evaluates once; update() reuses the cached result."""
+    desc, _ = _material(obj)
+    data_key = _data_key(obj, depsgraph)
+    (_, ext, _, _), _ = _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=True)
+    return ext.ndim == 4
+
+
+def update(scene, depsgraph, obj, hull, image, sampler, force=False):
+    """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
+    camera = active_camera(scene)
+    if camera is None:
+        raise VolumeError(f"{obj.name}: the scene has no camera")
+    desc, warn0 = _material(obj)
     data_key = _data_key(obj, depsgraph)
     key = inputs_key(scene, depsgraph, obj, camera, desc, data_key)
     if not force and _last_key.get(obj.name) == key:
         return None
-    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key)
+    # RGB transmittance only where setup made its image (coloured absorption); else grey.
+    image_rgb = bpy.data.images.get(names.per_volume(RGB_IMAGE, obj.name))
+    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key,
+                                                        rgb=image_rgb is not None)
     warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
 
     t0 = time.perf_counter()
@@ -180,11 +200,17 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
 
     t0 = time.perf_counter()
     layout = atlas.layout_for(data["shape"])
-    pixels = atlas.pack(color, trans, layout)
-    if tuple(image.size) != (layout.width, layout.height):
-        image.scale(layout.width, layout.height)
-    image.pixels.foreach_set(pixels.ravel())
-    image.update()
+    trans_rgb = trans if trans.ndim == 4 else trans[..., None]
+    if trans.ndim == 4:
+        trans = trans @ material_eval.LUMINANCE.astype(np.float32)
+    for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, np.ones_like(trans)))):
+        if img is None:
+            continue
+        pixels = atlas.pack(np.broadcast_to(c, color.shape), t, layout)
+        if tuple(img.size) != (layout.width, layout.height):
+            img.scale(layout.width, layout.height)
+        img.pixels.foreach_set(pixels.ravel())
+        img.update()
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))

@@ -298,11 +298,12 @@ class _Evaluator:
         return self.shader(ext, emi)
 
 
-def evaluate(desc, grids, shape):
-    """-> (extinction float32 (shape), emission float32 (shape+(3,)), coloured, warnings).
+def evaluate(desc, grids, shape, rgb=False):
+    """-> (extinction float32 (shape) or (shape+(3,)), emission float32 (shape+(3,)), coloured, warnings).
 
-    extinction is the luminance-weighted grey of Cycles' RGB extinction; `coloured` says
-    whether the RGB extinction differed between channels (the core takes one channel)."""
+    `coloured` says whether the RGB extinction differs between channels. Then, with rgb=True,
+    extinction is returned per channel (the core gives RGB transmittance for it); with rgb=False
+    it is the luminance-weighted grey, with a warning. Grey media always come back (shape)."""
     ev = _Evaluator(desc, grids, tuple(shape))
     v = ev.input(desc["output"], "Volume", "shader")
     if v is None:
@@ -320,8 +321,8 @@ def evaluate(desc, grids, shape):
         ext_rgb = np.maximum(ext_rgb, np.float32(0.0))
         r, g, b = ext_rgb[..., 0], ext_rgb[..., 1], ext_rgb[..., 2]
         coloured = not (np.array_equal(r, g) and np.array_equal(g, b))
-        ext = ext_rgb @ LUMINANCE.astype(np.float32) if coloured else r
-    if coloured:
+        ext = (ext_rgb if rgb else ext_rgb @ LUMINANCE.astype(np.float32)) if coloured else r
+    if coloured and not rgb:
         ev.warn("coloured absorption is approximated by its grey (luminance) value")
     return (np.ascontiguousarray(ext, dtype=np.float32), np.ascontiguousarray(emi, dtype=np.float32),
             coloured, ev.warnings)

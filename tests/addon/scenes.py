@@ -50,7 +50,7 @@ def volume_object(path, name="Fog", material=None, location=(0, 0, 0)):
 
 
 def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=1.0,
-                 attribute="density"):
+                 attribute="density", absorption_color=(0.0, 0.0, 0.0)):
     """Volume Absorption (black) + Emission, both scaled by the density grid: emission-absorption."""
     m = bpy.data.materials.new(name)
     if not m.use_nodes:  # deprecated in 5.x (always on), needed on 4.2
@@ -66,7 +66,7 @@ def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=
     nt.links.new(attr.outputs["Fac"], mul.inputs[0])
     mul.inputs[1].default_value = density
     ab = nt.nodes.new("ShaderNodeVolumeAbsorption")
-    ab.inputs["Color"].default_value = (0, 0, 0, 1)
+    ab.inputs["Color"].default_value = (*absorption_color, 1)  # black: grey; else absorbs 1 - colour
     nt.links.new(mul.outputs[0], ab.inputs["Density"])
     em = nt.nodes.new("ShaderNodeEmission")
     em.inputs["Color"].default_value = (*emission, 1)

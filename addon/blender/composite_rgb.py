@@ -1,0 +1,39 @@
+"""The composite group for coloured absorption: formula (3) with per-channel transmittance.
+
+A Mix Shader only scales a closure by one number, so t_rgb x shader cannot be built from closures.
+Eevee's Shader to RGB gives the surface's own shaded colour (its opaque part, already weighted by
+its opacity); the result is then one emission C (1 - t_p) + t_rgb x colour, plus the surface's own
+transparency t_p. Shader to RGB exists in Eevee only, which is the only engine that uses this
+output (the wrapped material's Eevee output; Cycles keeps the original).
+"""
+from . import node_groups
+from .node_wiring import Wiring
+
+
+def build(group, sampler, volume_object):
+    iface = group.interface
+    iface.new_socket("Shader", in_out="INPUT", socket_type="NodeSocketShader")
+    s = iface.new_socket("Surface Transmittance", in_out="INPUT", socket_type="NodeSocketFloat")
+    s.default_value, s.min_value, s.max_value = 0.0, 0.0, 1.0
+    iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    w = Wiring(group)
+    gin = w.node("NodeGroupInput")
+    gout = w.node("NodeGroupOutput")
+    samp = w.node("ShaderNodeGroup", name="RV_sampler")
+    samp.node_tree = sampler
+    w.feed(samp.inputs["Index"], node_groups._index_from_object_space(w, volume_object))
+    C, t_rgb = samp.outputs["Color"], samp.outputs[node_groups.RGB_OUTPUT]
+    tp = gin.outputs["Surface Transmittance"]
+    own = w.node("ShaderNodeShaderToRGB")
+    w.feed(own.inputs["Shader"], gin.outputs["Shader"])
+    fogged = w.vmath("MULTIPLY", t_rgb, own.outputs["Color"])
+    em = w.node("ShaderNodeEmission")
+    w.feed(em.inputs["Color"], w.vmath("MULTIPLY_ADD", C, w.combine(*(w.math("SUBTRACT", 1.0, tp),) * 3),
+                                       fogged))
+    em.inputs["Strength"].default_value = 1.0
+    tr = w.node("ShaderNodeBsdfTransparent")
+    w.feed(tr.inputs["Color"], w.combine(tp, tp, tp))
+    add = w.node("ShaderNodeAddShader")
+    w.feed(add.inputs[0], em.outputs[0])
+    w.feed(add.inputs[1], tr.outputs[0])
+    w.feed(gout.inputs["Shader"], add.outputs[0])
