@@ -15,6 +15,7 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
         col = self.layout.column()
         col.prop(s, "interpolation")
         col.prop(s, "subgrid")
+        col.prop(s, "resolution_scale")
         col.prop(s, "threads")
         col.prop(s, "use_culling")
         col.prop(s, "enabled")
@@ -55,6 +56,7 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
         sub.active = o.use_override
         sub.prop(o, "interpolation")
         sub.prop(o, "subgrid")
+        sub.prop(o, "resolution_scale")
 
 
 CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_object)

@@ -18,6 +18,8 @@ class RV_PG_volume_settings(bpy.types.PropertyGroup):
                           description="Build a ray-volume for this Volume object")
     interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
+    resolution_scale: FloatProperty(name="Resolution Scale", min=0.1, max=1.0, soft_min=0.25, default=1.0,
+                                    description="Voxels per axis of the ray-volume, relative to the grid")
 
 
 class RV_PG_scene_settings(bpy.types.PropertyGroup):
@@ -29,6 +31,9 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
     interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
                          description="1, or 3 for the paper's 3x denser shell lattice")
+    resolution_scale: FloatProperty(
+        name="Resolution Scale", min=0.1, max=1.0, soft_min=0.25, default=1.0,
+        description="Build the ray-volume on a coarser grid (voxels per axis x this): 0.5 builds 1/8 of the voxels")
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
@@ -66,3 +71,9 @@ def effective(scene, obj):
     o = obj.rayvolume
     src = o if o.use_override else s
     return src.interpolation.lower(), (3 if src.subgrid >= 2 else 1), o.enabled
+
+
+def effective_scale(scene, obj):
+    """Resolution scale for one volume (its override, else the scene's)."""
+    o = obj.rayvolume
+    return round(float((o if o.use_override else scene.rayvolume).resolution_scale), 4)

@@ -11,11 +11,12 @@ import time
 import bpy
 import numpy as np
 
-from ..logic import atlas, camera_math, core_call, frustum, material_eval
+from ..logic import atlas, camera_math, core_call, frustum, material_eval, resample
 from . import grids_read, material_read, names, node_groups, props
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
+_scaled_cache = {}  # volume object name -> (full-resolution extinction, new shape, resampled result)
 build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
 RGB_IMAGE = "transmittance"   # names.per_volume kind of the per-channel transmittance atlas
 
@@ -25,7 +26,7 @@ class VolumeError(Exception):
 
 
 def forget(name=None):
-    for d in (_last_key, _grid_cache):
+    for d in (_last_key, _grid_cache, _scaled_cache):
         if name is None:
             d.clear()
         else:
@@ -66,7 +67,7 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
         _matrix_key(obj.evaluated_get(depsgraph).matrix_world),
         data_key,
         json.dumps(desc, sort_keys=True),
-        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling,
+        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling, props.effective_scale(scene, obj),
         tuple(round(float(x), 6) for v in cam.data.view_frame(scene=scene) for x in v),
     )
 
@@ -88,6 +89,22 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
     _grid_cache[obj.name] = ((data_key, desc_key, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
+
+
+def _scaled(obj, shape, ext, emi, scale):
+    """Resolution scale: -> (shape, extinction, emission, new index -> old index 4x4). Resampled
+    once per grid and scale (cached against the evaluated grid it came from)."""
+    shape = tuple(shape)
+    shape_new = resample.new_shape(shape, scale)
+    if shape_new == shape:
+        return shape, ext, emi, np.eye(4)
+    c = _scaled_cache.get(obj.name)
+    if c is not None and c[0] is ext and c[1] == shape_new:
+        return c[2]
+    r = (shape_new, resample.resample(ext, shape_new), resample.resample(emi, shape_new),
+         resample.index_map(shape, shape_new))
+    _scaled_cache[obj.name] = (ext, shape_new, r)
+    return r
 
 
 def active_camera(scene):
@@ -193,13 +210,16 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
 
     t0 = time.perf_counter()
-    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
+    shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
+    t_read += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"]) @ new_to_old
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
-    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)
+    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
     t_core = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    layout = atlas.layout_for(data["shape"])
+    layout = atlas.layout_for(shape)
     trans_rgb = trans if trans.ndim == 4 else trans[..., None]
     if trans.ndim == 4:
         trans = trans @ material_eval.LUMINANCE.astype(np.float32)
@@ -214,13 +234,13 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
-    corners = camera_math.hull_corners(data["shape"], a2o)
+    corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
-        _update_hull(hull.data, corners, camera_math.hull_corners(data["shape"], np.eye(4)))
+        _update_hull(hull.data, corners, camera_math.hull_corners(shape, np.eye(4)))
     t_upload = time.perf_counter() - t0
     _last_key[obj.name] = key
     global build_count
     build_count += 1
     return {"read": t_read, "core": t_core, "upload": t_upload, "built": built,
             "total": int(np.prod(data["shape"])),
-            "warnings": warn, "shape": data["shape"], "corners": corners}
+            "warnings": warn, "shape": shape, "corners": corners}
