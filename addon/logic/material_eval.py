@@ -213,7 +213,7 @@ class _Evaluator:
                 r = np.clip(r, 0.0, 1.0)
             return "float", r
         if t == "ShaderNodeBlackbody":
-            return "color", blackbody.normalised_rgb(V(name, "Temperature", "float", 1500.0))
+            return "color", np.maximum(blackbody.normalised_rgb(V(name, "Temperature", "float", 1500.0)), 0.0)
         if t == "ShaderNodeVolumeAbsorption":
             col = V(name, "Color", "color", np.full(3, 0.8))
             dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)

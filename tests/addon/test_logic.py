@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from addon.logic import atlas, camera_math, material_eval
+from addon.logic import atlas, blackbody, camera_math, material_eval
 
 
 def rot(axis, angle):
@@ -155,9 +155,11 @@ def test_principled_blackbody_from_temperature_grid():
         "Temperature Attribute": val("temperature"), "Blackbody Tint": val([1, 1, 1, 1])})},
         grids={"density": DENS, "temperature": TEMP})
     assert material_eval.required_grids(desc) == {"density", "temperature"}
-    lum = emi @ material_eval.LUMINANCE
-    # Stefan-Boltzmann scaled as Cycles does: 1.80493573e-14 * T^4, luminance-normalised colour.
-    assert np.allclose(lum, 1.80493573e-14 * 1500.0 ** 4, rtol=1e-3)
+    colour = blackbody.normalised_rgb(1500.0)
+    assert abs(colour @ material_eval.LUMINANCE - 1.0) < 1e-9 and colour[2] < 0   # out of gamut, as Cycles
+    # Stefan-Boltzmann scaled as Cycles does: 1.80493573e-14 * T^4, luminance-normalised colour,
+    # emission clamped to >= 0 (the negative blue).
+    assert np.allclose(emi, 1.80493573e-14 * 1500.0 ** 4 * np.maximum(colour, 0.0), rtol=1e-3)
     assert np.all(emi[..., 0] > emi[..., 2])   # 1500 K is red
 
 
