@@ -7,6 +7,7 @@ the material (custom property WRAP_KEY) so unwrap() restores it exactly, also af
 import json
 
 from . import names
+from . import surface_alpha
 from .material_read import active_output
 
 
@@ -35,31 +36,6 @@ def hide_from_eevee(material):
     return out
 
 
-def surface_transmittance(out_node):
-    """The surface's own transmittance t_p, if it is a recognised constant pattern, else 0.
-
-    Principled BSDF: 1 - Alpha. Mix Shader with a Transparent BSDF on one side: the mix weight of
-    that side (times the transparent colour's luminance)."""
-    links = out_node.inputs["Surface"].links
-    if not links:
-        return 0.0, None
-    node = links[0].from_node
-    if node.bl_idname == "ShaderNodeBsdfPrincipled":
-        a = node.inputs["Alpha"]
-        return (0.0, "linked Alpha") if a.is_linked else (1.0 - float(a.default_value), None)
-    if node.bl_idname == "ShaderNodeMixShader":
-        fac = node.inputs["Fac"]
-        if fac.is_linked:
-            return 0.0, "linked Mix Shader factor"
-        f = float(fac.default_value)
-        for sock, weight in ((node.inputs[1], 1.0 - f), (node.inputs[2], f)):
-            if sock.is_linked and sock.links[0].from_node.bl_idname == "ShaderNodeBsdfTransparent":
-                col = sock.links[0].from_node.inputs["Color"]
-                lum = 0.2126 * col.default_value[0] + 0.7152 * col.default_value[1] + 0.0722 * col.default_value[2]
-                return weight * lum, None
-    return 0.0, None
-
-
 def wrap_surface(material, composite):
     """-> (wrapped?, warning or None)."""
     if is_wrapped(material):
@@ -71,7 +47,7 @@ def wrap_surface(material, composite):
     if out is None or not out.inputs["Surface"].links:
         return False, f"material '{material.name}' has no surface output; left as it is"
     surf = out.inputs["Surface"].links[0].from_socket
-    tp, why = surface_transmittance(out)
+    tp = surface_alpha.transmittance(tree, out)   # nodes it adds are tagged: unwrap removes them
     _record(material, out)
     if out.target == "ALL":
         out.target = "CYCLES"
@@ -82,7 +58,10 @@ def wrap_surface(material, composite):
     grp.node_tree = composite
     grp[names.TAG] = names.NODE_VERSION
     grp.location = (out.location.x, out.location.y - 250)
-    grp.inputs["Surface Transmittance"].default_value = tp
+    if hasattr(tp, "links"):        # varies over the surface (texture, attribute, mask)
+        tree.links.new(tp, grp.inputs["Surface Transmittance"])
+    else:
+        grp.inputs["Surface Transmittance"].default_value = tp
     new_out = tree.nodes.new("ShaderNodeOutputMaterial")
     new_out.name = new_out.label = names.PREFIX + "output"
     new_out.target = "EEVEE"
@@ -91,9 +70,7 @@ def wrap_surface(material, composite):
     tree.links.new(surf, grp.inputs["Shader"])
     tree.links.new(grp.outputs["Shader"], new_out.inputs["Surface"])
     new_out.is_active_output = True
-    warning = (f"material '{material.name}': {why} not read, the surface is treated as opaque"
-               if why else None)
-    return True, warning
+    return True, None
 
 
 def unwrap(material):
