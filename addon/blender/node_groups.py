@@ -146,7 +146,17 @@ def _index_from_object_space(w, volume_object):
         d = w.node("ShaderNodeVectorMath", name=f"RV_row{r}", operation="DOT_PRODUCT")
         w.feed(d.inputs[0], tc.outputs["Object"])
         rows.append(w.math("ADD", d.outputs["Value"], w.value(f"RV_off{r}", 0.0)))
-    return w.combine(*rows)
+    fallback = w.combine(*rows)
+    # Precise path (mesh_index.py): the mesh's own object-space position and its own float64-made
+    # map, read from Object attributes; used wherever the object carries the map.
+    from . import mesh_index
+    pos = w.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="position")
+    attrs = [w.node("ShaderNodeAttribute", name=f"RV_mesh_{s}", attribute_type="OBJECT", attribute_name=k)
+             for s, k in zip(("r0", "r1", "r2", "off"), mesh_index.keys(volume_object.name))]
+    precise = w.vmath("ADD", w.combine(*(w.vmath("DOT_PRODUCT", a.outputs["Vector"], pos.outputs["Vector"])
+                                         for a in attrs[:3])), attrs[3].outputs["Vector"])
+    has_map = w.math("GREATER_THAN", w.vmath("LENGTH", attrs[0].outputs["Vector"]), 0.0)
+    return w.vlerp(fallback, precise, has_map)
 
 
 def set_constants(sampler, composite, layout, object_to_array):
@@ -216,6 +226,9 @@ def composite_group(volume_object, sampler):
                        variant="rgb" if rgb else "")
     g.nodes["RV_sampler"].node_tree = sampler
     g.nodes["RV_coords"].object = volume_object
+    from . import mesh_index
+    for s, k in zip(("r0", "r1", "r2", "off"), mesh_index.keys(volume_object.name)):
+        g.nodes[f"RV_mesh_{s}"].attribute_name = k      # the volume may have been renamed
     return g
 
 

@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names, node_groups, volume_update, wrap_materials
+from . import mesh_index, names, node_groups, volume_update, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -148,6 +148,7 @@ def setup(scene, depsgraph):
         mat = volume_update.volume_material(obj)
         wrap_materials.hide_from_eevee(mat)
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
+        mesh_index.update(scene, depsgraph, obj, composite)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
@@ -190,6 +191,9 @@ def refresh(scene, depsgraph, force=False):
             continue
         if st is not None:
             stats.append(st)
+        # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
+        mesh_index.update(scene, depsgraph, obj,
+                          bpy.data.node_groups.get(names.per_volume("composite", hull[names.SOURCE_KEY])))
     if errors:
         last_errors[:] = errors
         for e in errors:
@@ -204,6 +208,7 @@ def remove(scene):
     for mat in bpy.data.materials:
         if wrap_materials.is_wrapped(mat):
             wrap_materials.unwrap(mat)
+    mesh_index.clear(bpy.data.objects)
     for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
                  bpy.data.images, bpy.data.collections, bpy.data.actions):
         for db in [d for d in coll if names.tagged(d)]:

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from ..logic import atlas, camera_math, core_call, frustum, material_eval, resample
-from . import grids_read, material_read, names, node_groups, props
+from . import grids_read, material_read, mesh_index, names, node_groups, props
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
@@ -234,6 +234,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
+        mesh_index.update(scene, depsgraph, obj, composite, a2o)
     corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
         _update_hull(hull.data, corners, camera_math.hull_corners(shape, np.eye(4)))

@@ -137,8 +137,16 @@ def test_far_from_origin_renders_like_at_origin(addon_on, tmp_path):
     bpy.context.view_layer.update()       # the depsgraph handler rebuilds for the moved scene
     far = S.render_exr(scene, tmp_path / "far.exr")
     p = S.psnr(far, at_origin)
-    print(f"\n[far from origin] 10^5 units away vs at the origin: {p:.2f} dB")
-    assert p >= 45.0
+    # The same frame with the mesh sampling through the GPU's world position (no per-mesh map).
+    from addon.blender import mesh_index
+    assert all(k in cube for k in mesh_index.keys(fog.name))
+    scene.rayvolume.enabled = False     # keep the handlers from writing the map back
+    mesh_index.clear([cube])
+    cube.update_tag()
+    p_world = S.psnr(S.render_exr(scene, tmp_path / "far_world.exr"), at_origin)
+    print(f"\n[far from origin] 10^5 units away vs at the origin: {p:.2f} dB "
+          f"(meshes through the world position instead of their own double-precision map: {p_world:.2f} dB)")
+    assert p >= 45.0 and p > p_world
 
 
 def test_baked_sequence_renders_without_the_addon(empty_blend, tmp_path):
