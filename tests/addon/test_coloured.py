@@ -67,3 +67,19 @@ def test_coloured_absorption_per_channel_against_cycles(addon_on, tmp_path):
           f"{p_rv:.2f} dB, Eevee volumetrics (defaults) {p_own:.2f} dB")
     assert p_rv >= MIN_PSNR
     assert p_rv > p_own
+
+
+def test_bake_writes_the_transmittance_sequence_too(addon_on, tmp_path):
+    path = S.write_vdb(tmp_path / "c.vdb", {"density": S.ball(12)}, voxel_size=0.1)
+    fog = S.volume_object(path, material=S.fog_material(absorption_color=(0.9, 0.5, 0.2)))
+    S.camera((3.0, -2.0, 1.5), (0.6, 0.6, 0.6))
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    img = bpy.data.images[names.per_volume(volume_update.RGB_IMAGE, fog.name)]
+    w, h = img.size
+    px = np.empty(w * h * 4, np.float32)
+    img.pixels.foreach_get(px)
+    t = px.reshape(h, w, 4)[..., :3]
+    assert t.min() < 0.9 and np.all(t[..., 0] >= t[..., 2] - 1e-6)    # blue absorbed most
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=1, directory=str(tmp_path / "bake")) == {"FINISHED"}
+    assert (tmp_path / "bake" / f"{img.name}_0001.exr").is_file()
+    assert img.source == "SEQUENCE"
