@@ -1,6 +1,5 @@
 """Translucency of user meshes read from their shader trees (addon/blender/surface_alpha.py)."""
 import bpy
-import numpy as np
 
 import scenes as S
 from addon.blender import names
