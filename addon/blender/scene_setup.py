@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names, node_groups, volume_update, wrap_materials
+from . import mesh_index, names, node_groups, volume_update, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -18,8 +18,8 @@ def _collection(scene):
     return coll
 
 
-def _image(obj):
-    name = names.per_volume("atlas", obj.name)
+def _image(obj, kind="atlas"):
+    name = names.per_volume(kind, obj.name)
     img = bpy.data.images.get(name)
     if img is None:
         img = bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True)
@@ -29,6 +29,17 @@ def _image(obj):
     img.alpha_mode = "CHANNEL_PACKED"
     img.use_half_precision = False
     return img
+
+
+def _rgb_image(scene, depsgraph, obj):
+    """The transmittance image if the volume's absorption is coloured (created here, in setup,
+    never in a handler); removes a stale one when it is grey now."""
+    if volume_update.is_coloured(scene, depsgraph, obj):
+        return _image(obj, volume_update.RGB_IMAGE)
+    old = bpy.data.images.get(names.per_volume(volume_update.RGB_IMAGE, obj.name))
+    if old is not None and names.tagged(old):
+        bpy.data.images.remove(old)
+    return None
 
 
 def _hull(scene, obj, sampler):
@@ -43,7 +54,9 @@ def _hull(scene, obj, sampler):
         mat = names.tag(bpy.data.materials.new(name))
     if not mat.use_nodes:  # always on in Blender 5, needed on 4.2
         mat.use_nodes = True
-    if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4:
+    variant = "rgb" if node_groups.RGB_OUTPUT in sampler.interface.items_tree else ""
+    if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4 \
+            or mat.get(node_groups.VARIANT_KEY, "") != variant:
         node_groups.build_hull_tree(mat, sampler)
     # BLENDED with back faces: the far side of the hull carries C(z_e) and t(z_e) (METHOD.md 4).
     mat.surface_render_method = "BLENDED"
@@ -120,7 +133,9 @@ def setup(scene, depsgraph):
     for obj in volumes:
         try:
             image = _image(obj)
-            sampler = node_groups.sampler_group(obj, image)
+            # Coloured absorption: a second atlas, same layout, with RGB transmittance.
+            image_rgb = _rgb_image(scene, depsgraph, obj)
+            sampler = node_groups.sampler_group(obj, image, image_rgb)
             composite = node_groups.composite_group(obj, sampler)
             hull = _hull(scene, obj, sampler)
             st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
@@ -133,6 +148,7 @@ def setup(scene, depsgraph):
         mat = volume_update.volume_material(obj)
         wrap_materials.hide_from_eevee(mat)
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
+        mesh_index.update(scene, depsgraph, obj, composite)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
@@ -142,7 +158,7 @@ def setup(scene, depsgraph):
 def _parts(volume_name):
     for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
                        ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
-                       ("atlas", bpy.data.images)):
+                       ("atlas", bpy.data.images), (volume_update.RGB_IMAGE, bpy.data.images)):
         db = coll.get(names.per_volume(kind, volume_name))
         if db is not None and names.tagged(db):
             yield coll, db
@@ -175,6 +191,9 @@ def refresh(scene, depsgraph, force=False):
             continue
         if st is not None:
             stats.append(st)
+        # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
+        mesh_index.update(scene, depsgraph, obj,
+                          bpy.data.node_groups.get(names.per_volume("composite", hull[names.SOURCE_KEY])))
     if errors:
         last_errors[:] = errors
         for e in errors:
@@ -189,6 +208,7 @@ def remove(scene):
     for mat in bpy.data.materials:
         if wrap_materials.is_wrapped(mat):
             wrap_materials.unwrap(mat)
+    mesh_index.clear(bpy.data.objects)
     for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
                  bpy.data.images, bpy.data.collections, bpy.data.actions):
         for db in [d for d in coll if names.tagged(d)]:

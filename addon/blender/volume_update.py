@@ -11,12 +11,14 @@ import time
 import bpy
 import numpy as np
 
-from ..logic import atlas, camera_math, core_call, frustum, material_eval
-from . import grids_read, material_read, names, node_groups, props
+from ..logic import atlas, camera_math, core_call, frustum, material_eval, resample
+from . import grids_read, material_read, mesh_index, names, node_groups, props
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
+_scaled_cache = {}  # volume object name -> (full-resolution extinction, new shape, resampled result)
 build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
+RGB_IMAGE = "transmittance"   # names.per_volume kind of the per-channel transmittance atlas
 
 
 class VolumeError(Exception):
@@ -24,7 +26,7 @@ class VolumeError(Exception):
 
 
 def forget(name=None):
-    for d in (_last_key, _grid_cache):
+    for d in (_last_key, _grid_cache, _scaled_cache):
         if name is None:
             d.clear()
         else:
@@ -65,15 +67,17 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
         _matrix_key(obj.evaluated_get(depsgraph).matrix_world),
         data_key,
         json.dumps(desc, sort_keys=True),
-        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling,
+        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling, props.effective_scale(scene, obj),
         tuple(round(float(x), 6) for v in cam.data.view_frame(scene=scene) for x in v),
     )
 
 
-def _read_and_evaluate(obj, depsgraph, desc, data_key):
+def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
     cached = _grid_cache.get(obj.name)
     desc_key = json.dumps(desc, sort_keys=True)
-    if cached is not None and cached[0] == (data_key, desc_key):
+    # A grey result serves both requests; a coloured one only the kind (RGB or grey) asked for.
+    if cached is not None and cached[0][:2] == (data_key, desc_key) \
+            and (cached[0][2] == rgb or not cached[0][3]):
         return cached[1:], 0.0
     t0 = time.perf_counter()
     needed = material_eval.required_grids(desc)
@@ -81,10 +85,26 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key):
         data = grids_read.read(obj, depsgraph, needed)
     except grids_read.GridReadError as e:
         raise VolumeError(str(e)) from None
-    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"])
+    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"], rgb=rgb)
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
-    _grid_cache[obj.name] = ((data_key, desc_key), data, ext, emi, warn)
+    _grid_cache[obj.name] = ((data_key, desc_key, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
+
+
+def _scaled(obj, shape, ext, emi, scale):
+    """Resolution scale: -> (shape, extinction, emission, new index -> old index 4x4). Resampled
+    once per grid and scale (cached against the evaluated grid it came from)."""
+    shape = tuple(shape)
+    shape_new = resample.new_shape(shape, scale)
+    if shape_new == shape:
+        return shape, ext, emi, np.eye(4)
+    c = _scaled_cache.get(obj.name)
+    if c is not None and c[0] is ext and c[1] == shape_new:
+        return c[2]
+    r = (shape_new, resample.resample(ext, shape_new), resample.resample(emi, shape_new),
+         resample.index_map(shape, shape_new))
+    _scaled_cache[obj.name] = (ext, shape_new, r)
+    return r
 
 
 def active_camera(scene):
@@ -131,7 +151,7 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
         frame = [tuple(v) for v in cam.data.view_frame(scene=scene)]
         box = frustum.visible_box(shape, a2cam, frame, ortho, cam.data.clip_start, cam.data.clip_end)
     empty_c = lambda: np.zeros(shape + (3,), dtype=np.float32)  # noqa: E731
-    empty_t = lambda: np.ones(shape, dtype=np.float32)  # noqa: E731
+    empty_t = lambda: np.ones(shape + ext.shape[3:], dtype=np.float32)  # noqa: E731 (RGB t: 4D)
     if box is None:     # nothing of the volume is in view
         return empty_c(), empty_t(), 0
     lo, hi = box
@@ -154,47 +174,74 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     return color, trans, int(np.prod(c.shape[:3]))
 
 
-def update(scene, depsgraph, obj, hull, image, sampler, force=False):
-    """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
-    camera = active_camera(scene)
-    if camera is None:
-        raise VolumeError(f"{obj.name}: the scene has no camera")
+def _material(obj):
     mat = volume_material(obj)
     if mat is None:
         raise VolumeError(f"{obj.name}: the volume has no material")
     desc, warn0 = material_read.describe(mat, "CYCLES")
     if desc is None:
         raise VolumeError(f"{obj.name}: " + "; ".join(warn0))
+    return desc, warn0
+
+
+def is_coloured(scene, depsgraph, obj):
+    """Whether the volume's extinction differs between channels (setup then adds the RGB
+    transmittance image). Reads and evaluates once; update() reuses the cached result."""
+    desc, _ = _material(obj)
+    data_key = _data_key(obj, depsgraph)
+    (_, ext, _, _), _ = _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=True)
+    return ext.ndim == 4
+
+
+def update(scene, depsgraph, obj, hull, image, sampler, force=False):
+    """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
+    camera = active_camera(scene)
+    if camera is None:
+        raise VolumeError(f"{obj.name}: the scene has no camera")
+    desc, warn0 = _material(obj)
     data_key = _data_key(obj, depsgraph)
     key = inputs_key(scene, depsgraph, obj, camera, desc, data_key)
     if not force and _last_key.get(obj.name) == key:
         return None
-    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key)
+    # RGB transmittance only where setup made its image (coloured absorption); else grey.
+    image_rgb = bpy.data.images.get(names.per_volume(RGB_IMAGE, obj.name))
+    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key,
+                                                        rgb=image_rgb is not None)
     warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
 
     t0 = time.perf_counter()
-    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
+    shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
+    t_read += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"]) @ new_to_old
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
-    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)
+    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
     t_core = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    layout = atlas.layout_for(data["shape"])
-    pixels = atlas.pack(color, trans, layout)
-    if tuple(image.size) != (layout.width, layout.height):
-        image.scale(layout.width, layout.height)
-    image.pixels.foreach_set(pixels.ravel())
-    image.update()
+    layout = atlas.layout_for(shape)
+    trans_rgb = trans if trans.ndim == 4 else trans[..., None]
+    if trans.ndim == 4:
+        trans = trans @ material_eval.LUMINANCE.astype(np.float32)
+    for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, np.ones_like(trans)))):
+        if img is None:
+            continue
+        pixels = atlas.pack(np.broadcast_to(c, color.shape), t, layout)
+        if tuple(img.size) != (layout.width, layout.height):
+            img.scale(layout.width, layout.height)
+        img.pixels.foreach_set(pixels.ravel())
+        img.update()
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
-    corners = camera_math.hull_corners(data["shape"], a2o)
+        mesh_index.update(scene, depsgraph, obj, composite, a2o)
+    corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
-        _update_hull(hull.data, corners, camera_math.hull_corners(data["shape"], np.eye(4)))
+        _update_hull(hull.data, corners, camera_math.hull_corners(shape, np.eye(4)))
     t_upload = time.perf_counter() - t0
     _last_key[obj.name] = key
     global build_count
     build_count += 1
     return {"read": t_read, "core": t_core, "upload": t_upload, "built": built,
             "total": int(np.prod(data["shape"])),
-            "warnings": warn, "shape": data["shape"], "corners": corners}
+            "warnings": warn, "shape": shape, "corners": corners}
