@@ -2,9 +2,9 @@
 
 Works as a Blender extension (bl_ext.<repo>.rayvolume) and as a plain package (`import addon`).
 """
-from .blender import compare_cycles, handlers, operators, panel, props
+from .blender import compare_cycles, handlers, lights_panel, lights_props, operators, panel, props
 
-_MODULES = (props, operators, compare_cycles, panel, handlers)
+_MODULES = (props, lights_props, operators, compare_cycles, panel, lights_panel, handlers)
 
 
 def register():

@@ -49,7 +49,8 @@ def on_depsgraph_update(scene, depsgraph=None):
         if names.tagged(idb):
             continue
         moved = isinstance(idb, bpy.types.Object) and u.is_updated_transform
-        if moved or isinstance(idb, (bpy.types.Material, bpy.types.Volume, bpy.types.Camera)):
+        if moved or isinstance(idb, (bpy.types.Material, bpy.types.Volume, bpy.types.Camera,
+                                     bpy.types.Light, bpy.types.World)):
             # The inputs hash decides whether anything is rebuilt.
             update_scene(scene, depsgraph)
             return

@@ -20,7 +20,7 @@ def _plain(v):
         return None
 
 
-_PROPS = ("attribute_name", "attribute_type", "operation", "use_clamp")
+_PROPS = ("attribute_name", "attribute_type", "operation", "use_clamp", "phase")
 
 
 def describe(material, engine="CYCLES"):

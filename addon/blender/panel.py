@@ -55,6 +55,7 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
         sub.active = o.use_override
         sub.prop(o, "interpolation")
         sub.prop(o, "subgrid")
+        col.prop(o, "use_lighting")
 
 
 CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_object)

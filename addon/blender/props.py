@@ -18,6 +18,9 @@ class RV_PG_volume_settings(bpy.types.PropertyGroup):
                           description="Build a ray-volume for this Volume object")
     interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
+    use_lighting: BoolProperty(name="Lit by Scene Lights", default=True,
+                               description="Single scattering from the scene's lights and world, and the "
+                                           "dominant sun's shadow on meshes (blender/lights_update.py)")
 
 
 class RV_PG_scene_settings(bpy.types.PropertyGroup):

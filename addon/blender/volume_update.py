@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from ..logic import atlas, camera_math, core_call, frustum, material_eval
-from . import grids_read, material_read, names, node_groups, props
+from . import grids_read, lights_update, material_read, names, node_groups, props
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
@@ -24,6 +24,7 @@ class VolumeError(Exception):
 
 
 def forget(name=None):
+    lights_update.forget(name)
     for d in (_last_key, _grid_cache):
         if name is None:
             d.clear()
@@ -166,7 +167,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     if desc is None:
         raise VolumeError(f"{obj.name}: " + "; ".join(warn0))
     data_key = _data_key(obj, depsgraph)
-    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key)
+    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj)
     if not force and _last_key.get(obj.name) == key:
         return None
     (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key)
@@ -175,6 +176,11 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     t0 = time.perf_counter()
     a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
+    interp, sub, _ = props.effective(scene, obj)
+    emi, lit = lights_update.in_scatter(scene, depsgraph, obj, camera.evaluated_get(depsgraph), desc, data,
+                                        data_key, ext, emi, a2w, interp, sub, scene.rayvolume.threads)
+    if lit:     # scattering is lit now, no longer "approximated as absorption"
+        warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
     color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)
     t_core = time.perf_counter() - t0
 

@@ -8,9 +8,10 @@ blender/material_read.py):
                       "inputs": {IDENTIFIER: {"value": v} | {"link": [NODE_NAME, OUTPUT_IDENTIFIER]}}}}}
 
 and this module evaluates it over numpy grids following Cycles' definitions (checked against its
-OSL shaders), so the ray-volume matches what Cycles renders. Scattering is treated as absorption
-(no in-scattered light); unsupported nodes give a warning naming them and evaluate to their
-inputs' defaults / zero.
+OSL shaders), so the ray-volume matches what Cycles renders. `evaluate` treats scattering as
+absorption (no in-scattered light); `evaluate_media` also returns the scattering coefficient and
+the Henyey-Greenstein anisotropy, which logic/lighting.py turns into in-scattered light.
+Unsupported nodes give a warning naming them and evaluate to their inputs' defaults / zero.
 """
 import numpy as np
 
@@ -97,6 +98,8 @@ class _Evaluator:
         self.memo = {}
         self.warnings = []
         self.zero = np.zeros(shape)
+        self.phases = []            # (anisotropy, weight) of each scattering closure
+        self.scatter_seen = False
 
     def warn(self, text):
         if text not in self.warnings:
@@ -142,8 +145,8 @@ class _Evaluator:
             self.memo[key] = self._eval(node_name, out_ident)
         return self.memo[key]
 
-    def shader(self, ext=0.0, emi=0.0):
-        """('shader', (extinction RGB, emission RGB)), both broadcast to shape + (3,)."""
+    def shader(self, ext=0.0, emi=0.0, sca=0.0):
+        """('shader', (extinction RGB, emission RGB, scattering RGB)), broadcast to shape + (3,)."""
         full = self.shape + (3,)
 
         def as3(x):
@@ -152,7 +155,7 @@ class _Evaluator:
             if x.ndim == len(self.shape):      # a scalar field is grey
                 x = x[..., None]
             return np.broadcast_to(x, full)
-        return "shader", (as3(ext), as3(emi))
+        return "shader", (as3(ext), as3(emi), as3(sca))
 
     @staticmethod
     def tinted(colour, field):
@@ -221,12 +224,15 @@ class _Evaluator:
                 return self.shader(self.tinted(np.maximum(1.0 - col, 0.0), dens))
             return self.shader(np.maximum(1.0 - np.asarray(col), 0.0) * np.asarray(dens)[..., None])
         if t == "ShaderNodeVolumeScatter":
-            self.warn(f"node '{name}': {SCATTER_NOTE}")
+            self.scatter_seen = True
             col = V(name, "Color", "color", np.full(3, 0.8))
             dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)
             if np.ndim(col) == 1:
-                return self.shader(self.tinted(np.maximum(col, 0.0), dens))
-            return self.shader(np.maximum(np.asarray(col), 0.0) * np.asarray(dens)[..., None])
+                s = self.tinted(np.maximum(col, 0.0), dens)
+            else:
+                s = np.maximum(np.asarray(col), 0.0) * np.asarray(dens)[..., None]
+            self.phase(name, s)
+            return self.shader(s, 0.0, s)
         if t == "ShaderNodeEmission":
             col = V(name, "Color", "color", np.ones(3))
             s = V(name, "Strength", "float", 1.0)
@@ -238,7 +244,7 @@ class _Evaluator:
             b = self.input(name, "Shader_001", "shader")
             z = self.shader()[1]
             a, b = a or z, b or z
-            return "shader", (self.lazy(np.add, a[0], b[0]), self.lazy(np.add, a[1], b[1]))
+            return "shader", tuple(self.lazy(np.add, x, y) for x, y in zip(a, b))
         if t == "ShaderNodeMixShader":
             f = np.clip(V(name, "Fac", "float", 0.5), 0.0, 1.0)
             f = np.asarray(f)[..., None]
@@ -248,7 +254,7 @@ class _Evaluator:
             a, b = a or z, b or z
             f = np.float32(f) if np.ndim(f) == 1 else f.astype(np.float32)
             mix = lambda x, y: x * (1 - f) + y * f  # noqa: E731
-            return "shader", (self.lazy(mix, a[0], b[0]), self.lazy(mix, a[1], b[1]))
+            return "shader", tuple(self.lazy(mix, x, y) for x, y in zip(a, b))
         self.warn(f"node '{name}' ({t}) is not supported by the ray-volume; it is read as 0")
         return ("shader", self.shader()[1]) if out in ("Volume", "BSDF", "Emission", "Shader") \
             else ("float", 0.0)
@@ -271,11 +277,14 @@ class _Evaluator:
         absorb_col = np.sqrt(np.maximum(V(name, "Absorption Color", "color", np.zeros(3)), 0.0))
         absorb = np.maximum(1.0 - scatter, 0.0) * np.maximum(1.0 - absorb_col, 0.0)
         if np.any(np.asarray(scatter) * np.max(dens) > 1e-5):
-            self.warn(f"node '{name}': {SCATTER_NOTE}")
+            self.scatter_seen = True
         if np.ndim(scatter) == 1:
             ext = self.tinted(scatter + absorb, dens)
+            sca = self.tinted(np.maximum(scatter, 0.0), dens)
         else:
             ext = (scatter + absorb) * np.asarray(dens)[..., None]
+            sca = np.maximum(scatter, 0.0) * np.asarray(dens)[..., None]
+        self.phase(name, sca)
         es = np.maximum(V(name, "Emission Strength", "float", 0.0), 0.0)
         emi = np.asarray(es)[..., None] * np.asarray(V(name, "Emission Color", "color", np.ones(3)))
         bi = np.asarray(V(name, "Blackbody Intensity", "float", 0.0), np.float64)
@@ -295,10 +304,30 @@ class _Evaluator:
             tint = np.asarray(V(name, "Blackbody Tint", "color", np.ones(3)))
             bb = blackbody.normalised_rgb(temp) * tint * np.asarray(intensity)[..., None]
             emi = emi + np.where(np.asarray(intensity)[..., None] > 1e-5, bb, 0.0)
-        return self.shader(ext, emi)
+        return self.shader(ext, emi, sca)
+
+    def phase(self, name, sca):
+        """Record a scattering closure's anisotropy, weighted by its largest coefficient."""
+        g = self.value(name, "Anisotropy", "float", 0.0)
+        if np.ndim(g) != 0:
+            self.warn(f"node '{name}': a varying anisotropy is read as its mean")
+            g = float(np.mean(g))
+        ph = self.desc["nodes"][name]["props"].get("phase", "HENYEY_GREENSTEIN")
+        if ph not in (None, "HENYEY_GREENSTEIN"):
+            self.warn(f"node '{name}': phase function {ph} is approximated by Henyey-Greenstein")
+        self.phases.append((float(g), float(np.max(sca)) if np.size(sca) else 0.0))
 
 
 def evaluate(desc, grids, shape):
+    """-> (extinction, emission, coloured, warnings): scattering counted as absorption only."""
+    m = evaluate_media(desc, grids, shape)
+    warn = m["warnings"]
+    if m["scatter_seen"]:
+        warn = warn + [SCATTER_NOTE]
+    return m["extinction"], m["emission"], m["coloured"], warn
+
+
+def evaluate_media(desc, grids, shape):
     """-> (extinction float32 (shape), emission float32 (shape+(3,)), coloured, warnings).
 
     extinction is the luminance-weighted grey of Cycles' RGB extinction; `coloured` says
@@ -308,8 +337,9 @@ def evaluate(desc, grids, shape):
     if v is None:
         ext_rgb = np.zeros(tuple(shape) + (3,))
         emi = np.zeros(tuple(shape) + (3,))
+        sca = np.zeros(tuple(shape) + (3,))
     else:
-        ext_rgb, emi = v
+        ext_rgb, emi, sca = v
     full = tuple(shape) + (3,)
     ext_rgb = np.broadcast_to(np.asarray(ext_rgb, dtype=np.float32), full)
     emi = np.maximum(np.broadcast_to(np.asarray(emi, dtype=np.float32), full), np.float32(0.0))
@@ -323,5 +353,18 @@ def evaluate(desc, grids, shape):
         ext = ext_rgb @ LUMINANCE.astype(np.float32) if coloured else r
     if coloured:
         ev.warn("coloured absorption is approximated by its grey (luminance) value")
-    return (np.ascontiguousarray(ext, dtype=np.float32), np.ascontiguousarray(emi, dtype=np.float32),
-            coloured, ev.warnings)
+    sca = np.maximum(np.broadcast_to(np.asarray(sca, dtype=np.float32), full), np.float32(0.0))
+    if sca.strides[-1] == 0 or (np.array_equal(sca[..., 0], sca[..., 1])
+                                and np.array_equal(sca[..., 1], sca[..., 2])):
+        sca = np.ascontiguousarray(sca[..., 0])       # grey: one channel
+    else:
+        sca = np.ascontiguousarray(sca)
+    # Several scattering closures: one HG lobe with their weighted mean anisotropy.
+    wsum = sum(w for _, w in ev.phases)
+    g = sum(g * w for g, w in ev.phases) / wsum if wsum > 0 else 0.0
+    if len({round(g, 6) for g, w in ev.phases if w > 0}) > 1:
+        ev.warn("several anisotropies are approximated by their weighted mean")
+    return {"extinction": np.ascontiguousarray(ext, dtype=np.float32),
+            "emission": np.ascontiguousarray(emi, dtype=np.float32),
+            "scattering": sca, "anisotropy": float(g), "coloured": coloured,
+            "scatter_seen": ev.scatter_seen, "warnings": ev.warnings}

@@ -1,0 +1,27 @@
+"""Per-light settings: light.rayvolume (PropertyGroup on the Light datablock)."""
+import bpy
+from bpy.props import BoolProperty, PointerProperty
+
+
+class RV_PG_light_settings(bpy.types.PropertyGroup):
+    use_scattering: BoolProperty(name="Lights Ray-Volumes", default=True,
+                                 description="This light scatters in the ray-volumes (one transmittance "
+                                             "build per lit volume, reused while neither moves)")
+    use_volume_shadow: BoolProperty(name="Volume Shadows on Meshes", default=True,
+                                    description="A sun: meshes under a ray-volume get its transmittance "
+                                                "(the strongest such sun only)")
+
+
+CLASSES = (RV_PG_light_settings,)
+
+
+def register():
+    for c in CLASSES:
+        bpy.utils.register_class(c)
+    bpy.types.Light.rayvolume = PointerProperty(type=RV_PG_light_settings)
+
+
+def unregister():
+    del bpy.types.Light.rayvolume
+    for c in reversed(CLASSES):
+        bpy.utils.unregister_class(c)

@@ -1,0 +1,113 @@
+"""Lit volumes: single scattering from the scene's lights, and the sun's volume shadow on meshes.
+
+Against Cycles with single scattering only (volume_bounces = 0, no diffuse/glossy bounces, biased
+volume ray marching at step rate 0.25, linear EXR), next to Eevee's own volumetrics at default
+settings on the same frame. The renders share one Principled Volume material (Eevee compiles it
+once) and are 160x90.
+"""
+import math
+
+import bpy
+import numpy as np
+
+import scenes as S
+from addon.blender import lights_update, volume_update
+
+MIN_PSNR = 35.0
+
+
+def cloud_material(name="Cloud", density=2.0, anisotropy=0.3, color=(0.8, 0.8, 0.8)):
+    """Principled Volume: the artist's default cloud shader (scattering colour x density grid).
+
+    The grid comes in through an Attribute node: with bpy 5.0.1 Cycles rendered nothing from a
+    Principled Volume whose grid was named only in its Density Attribute field (checked)."""
+    m = bpy.data.materials.new(name)
+    if not m.use_nodes:
+        m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    pv = nt.nodes.new("ShaderNodeVolumePrincipled")
+    pv.inputs["Color"].default_value = (*color, 1)
+    pv.inputs["Density Attribute"].default_value = ""
+    pv.inputs["Anisotropy"].default_value = anisotropy
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = "density"
+    mul = nt.nodes.new("ShaderNodeMath")
+    mul.operation = "MULTIPLY"
+    mul.inputs[1].default_value = density
+    nt.links.new(attr.outputs["Fac"], mul.inputs[0])
+    nt.links.new(mul.outputs[0], pv.inputs["Density"])
+    nt.links.new(pv.outputs[0], out.inputs["Volume"])
+    return m
+
+
+def diffuse_material(name, color):
+    m = bpy.data.materials.new(name)
+    if not m.use_nodes:
+        m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Color"].default_value = (*color, 1)
+    nt.links.new(d.outputs[0], out.inputs["Surface"])
+    return m
+
+
+def light(kind, name, location, target=None, energy=1.0, color=(1, 1, 1)):
+    d = bpy.data.lights.new(name, kind)
+    d.energy = energy
+    d.color = color
+    if kind == "SUN":
+        d.angle = 0.0               # a delta sun in both engines
+    else:
+        d.shadow_soft_size = 0.0    # a point light (no sphere)
+    ob = bpy.data.objects.new(name, d)
+    bpy.context.scene.collection.objects.link(ob)
+    ob.location = location
+    if target is not None:
+        S.look_at(ob, target)       # lights shine along their -Z, like cameras look
+    return ob
+
+
+def single_scattering(scene):
+    """volume_bounces = 0: light sampled at the first scattering vertex only (checked: 1 adds a
+    second scattering vertex, which fills the cloud's shadowed side)."""
+    c = scene.cycles
+    c.volume_bounces = 0
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
+
+
+def _compare(scene, tmp_path, label, samples=64):
+    S.render_settings(scene, "CYCLES", samples=samples)
+    single_scattering(scene)
+    ref = S.render_exr(scene, tmp_path / "cycles.exr")
+    S.render_settings(scene, "BLENDER_EEVEE")
+    own = S.render_exr(scene, tmp_path / "eevee_own.exr")
+    scene.rayvolume.interpolation, scene.rayvolume.subgrid = "CUBIC", 3
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    rv = S.render_exr(scene, tmp_path / "eevee_rayvolume.exr")
+    p_own, p_rv = S.psnr(own, ref), S.psnr(rv, ref)
+    print(f"\n[{label}] PSNR vs Cycles (single scattering): Eevee + rayvolume {p_rv:.2f} dB, "
+          f"Eevee volumetrics (defaults) {p_own:.2f} dB; mean Cycles {ref.mean():.3f}, "
+          f"rayvolume {rv.mean():.3f}, Eevee {own.mean():.3f}")
+    assert p_rv >= MIN_PSNR
+    assert p_rv > p_own
+    return ref, rv
+
+
+def test_cloud_lit_by_a_sun_from_the_side(addon_on, tmp_path):
+    path = S.write_vdb(tmp_path / "cloud.vdb", {"density": S.ball(32, radius=0.45, soft=0.3)}, voxel_size=0.1)
+    S.volume_object(path, material=cloud_material())
+    light("SUN", "Sun", (6.0, 1.6, 2.2), target=(1.6, 1.6, 1.6), energy=12.0)
+    S.camera((1.6, -4.5, 2.2), (1.6, 1.6, 1.6))
+    scene = bpy.context.scene
+    _compare(scene, tmp_path, "cloud lit by a sun from the side")
+    # A camera move rebuilds the eye pass only: the sun's transmittance is reused.
+    n_light, n_eye = lights_update.light_build_count, volume_update.build_count
+    scene.camera.location = (0.5, -4.0, 3.0)
+    S.look_at(scene.camera, (1.6, 1.6, 1.6))
+    bpy.context.view_layer.update()
+    assert volume_update.build_count == n_eye + 1
+    assert lights_update.light_build_count == n_light
