@@ -20,11 +20,12 @@ _media = {}             # volume name -> (key, media dict from material_eval.eva
 _trans = {}             # (volume name, light name) -> (key, T_l)
 _centres = {}           # volume name -> (key, voxel centres in world space)
 last_stats = {}         # volume name -> [{"light", "status", "time"}] of its last update (panel)
-dominant = {}           # volume name -> (Light, T_l) of the strongest shadowing sun (shadows.py)
+dominant = {}           # volume name -> (Light, T_l, build serial) of the strongest shadowing sun
+last_a2w = {}           # volume name -> array index -> world of its last update (shadows.py)
 
 
 def forget(name=None):
-    for d in (_media, _trans, _centres, last_stats, dominant):
+    for d in (_media, _trans, _centres, last_stats, dominant, last_a2w):
         if name is None:
             d.clear()
         else:
@@ -114,24 +115,25 @@ def _positions(obj, shape, a2w):
 
 
 def _transmittance(obj, light, ext, a2w, mkey, interp, sub, threads):
-    """T_l, from the cache when neither the light nor the volume changed. -> (T, built?)."""
+    """T_l, from the cache when neither the light nor the volume changed. -> (T, serial, built?)."""
     global light_build_count
     k = (_light_key(light), mkey, tuple(np.round(a2w.ravel(), 9)), interp, sub)
     hit = _trans.get((obj.name, light.name))
     if hit is not None and hit[0] == k:
-        return hit[1], False
+        return hit[1], hit[2], False
     view = lighting.transmittance_request(light, a2w)
     zeros = np.zeros(ext.shape + (3,), np.float32)
     _, t = core_call.core().build(ext, zeros, interpolation=interp, subgrid=sub, threads=threads, **view)
-    _trans[(obj.name, light.name)] = (k, t)
     light_build_count += 1
-    return t, True
+    _trans[(obj.name, light.name)] = (k, t, light_build_count)
+    return t, light_build_count, True
 
 
 def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, interp, sub, threads):
     """-> (emission with single scattering folded in, lit?). `cam` is the evaluated camera."""
     dominant.pop(obj.name, None)
     last_stats[obj.name] = []
+    last_a2w[obj.name] = a2w
     if not obj.rayvolume.use_lighting:
         return emi, False
     lights, warn = scene_lights(scene, depsgraph)
@@ -154,12 +156,12 @@ def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, 
         if lighting.influence_bound(li, lo, hi, smax, media["anisotropy"], h) < lighting.NEGLIGIBLE:
             stats.append({"light": li.name, "status": "skipped: negligible", "time": 0.0})
             continue
-        t, built = _transmittance(obj, li, ext, a2w, mkey, interp, sub, threads)
+        t, serial, built = _transmittance(obj, li, ext, a2w, mkey, interp, sub, threads)
         terms.append((li, t))
         stats.append({"light": li.name, "status": "built" if built else "cached",
                       "time": time.perf_counter() - t0})
         if shadows and (best is None or float(np.mean(li.power)) > float(np.mean(best[0].power))):
-            best = (li, t)
+            best = (li, t, serial)
     if not terms:
         return emi, True
     if best is not None:

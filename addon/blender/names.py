@@ -8,7 +8,7 @@ WRAP_KEY = "rayvolume_wrap"  # custom property on a user material we wrapped: ho
 SOURCE_KEY = "rayvolume_source"  # on our hull object: name of the Volume object it stands for
 COLLECTION = PREFIX + "rayvolume"
 
-NODE_VERSION = 5             # bump when the generated node trees change shape
+NODE_VERSION = 6             # bump when the generated node trees change shape
 
 
 def tagged(idblock):

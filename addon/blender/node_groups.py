@@ -154,6 +154,12 @@ def _build_composite(group, sampler, volume_object):
     samp.node_tree = sampler
     w.feed(samp.inputs["Index"], _index_from_object_space(w, volume_object))
     C, t = samp.outputs["Color"], samp.outputs["Transmittance"]
+    # The surface's own shading is also scaled by the dominant light's volume shadow: shadows.py
+    # links its factor into this node's second input (1 when nothing is linked).
+    lf = w.node("ShaderNodeMath", name="RV_light_factor", operation="MULTIPLY")
+    w.feed(lf.inputs[0], t)
+    lf.inputs[1].default_value = 1.0
+    t = lf.outputs[0]
     tp = gin.outputs["Surface Transmittance"]
     # C (1 - t_p): the fog in front of the surface, where the surface itself is opaque.
     em = w.node("ShaderNodeEmission")

@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names, node_groups, volume_update, wrap_materials
+from . import names, node_groups, shadows, volume_update, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -133,6 +133,7 @@ def setup(scene, depsgraph):
         mat = volume_update.volume_material(obj)
         wrap_materials.hide_from_eevee(mat)
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
+        shadows.setup(scene, obj, composite, st["corners"], hull, reports)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)

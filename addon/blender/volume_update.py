@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from ..logic import atlas, camera_math, core_call, frustum, material_eval
-from . import grids_read, lights_update, material_read, names, node_groups, props
+from . import grids_read, lights_update, material_read, names, node_groups, props, shadows
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
@@ -179,6 +179,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     interp, sub, _ = props.effective(scene, obj)
     emi, lit = lights_update.in_scatter(scene, depsgraph, obj, camera.evaluated_get(depsgraph), desc, data,
                                         data_key, ext, emi, a2w, interp, sub, scene.rayvolume.threads)
+    shadows.write(obj, obj.evaluated_get(depsgraph).matrix_world, a2w)
     if lit:     # scattering is lit now, no longer "approximated as absorption"
         warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
     color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)

@@ -94,7 +94,7 @@ def _compare(scene, tmp_path, label, samples=64):
           f"rayvolume {rv.mean():.3f}, Eevee {own.mean():.3f}")
     assert p_rv >= MIN_PSNR
     assert p_rv > p_own
-    return ref, rv
+    return ref, rv, own
 
 
 def test_cloud_lit_by_a_sun_from_the_side(addon_on, tmp_path):
@@ -104,6 +104,7 @@ def test_cloud_lit_by_a_sun_from_the_side(addon_on, tmp_path):
     S.camera((1.6, -4.5, 2.2), (1.6, 1.6, 1.6))
     scene = bpy.context.scene
     _compare(scene, tmp_path, "cloud lit by a sun from the side")
+    assert lights_update.last_stats["Fog"][0]["status"] in ("built", "cached")
     # A camera move rebuilds the eye pass only: the sun's transmittance is reused.
     n_light, n_eye = lights_update.light_build_count, volume_update.build_count
     scene.camera.location = (0.5, -4.0, 3.0)
@@ -111,3 +112,44 @@ def test_cloud_lit_by_a_sun_from_the_side(addon_on, tmp_path):
     bpy.context.view_layer.update()
     assert volume_update.build_count == n_eye + 1
     assert lights_update.light_build_count == n_light
+
+
+def column(shape=(24, 24, 40), radius=0.3):
+    """A smoke column along z: soft disc profile in x, y, thinning towards the top."""
+    x = (np.arange(shape[0]) + 0.5) / shape[0] - 0.5
+    y = (np.arange(shape[1]) + 0.5) / shape[1] - 0.5
+    z = (np.arange(shape[2]) + 0.5) / shape[2]
+    r = np.sqrt(x[:, None] ** 2 + y[None, :] ** 2)
+    disc = np.clip((0.45 - r) / 0.2, 0.0, 1.0)
+    prof = np.clip(1.1 - 0.7 * z, 0.0, 1.0) * np.clip(z / 0.08, 0.0, 1.0)
+    return (disc[:, :, None] * prof[None, None, :]).astype(np.float32)
+
+
+def test_smoke_column_lit_by_a_point_light_inside_it(addon_on, tmp_path):
+    path = S.write_vdb(tmp_path / "smoke.vdb", {"density": column()}, voxel_size=0.1)
+    # Forward scattering (g = 0.5) on a light inside the medium: every eye-to-light angle occurs,
+    # so the phase function's sign convention is tested too.
+    S.volume_object(path, material=cloud_material("Smoke", density=3.0, anisotropy=0.5))
+    light("POINT", "Bulb", (1.2, 1.3, 1.6), energy=15.0)
+    S.camera((1.2, -3.2, 2.0), (1.2, 1.2, 1.9))
+    _compare(bpy.context.scene, tmp_path, "smoke column lit by a point light inside it")
+
+
+def test_mesh_under_a_cloud_in_its_shadow(addon_on, tmp_path):
+    scene = bpy.context.scene
+    path = S.write_vdb(tmp_path / "cloud.vdb", {"density": S.ball(32, radius=0.45, soft=0.3)}, voxel_size=0.1)
+    S.volume_object(path, material=cloud_material(density=3.0), location=(0.0, 0.0, 1.6))
+    S.mesh_object("plane", "Ground", diffuse_material("Ground", (0.8, 0.8, 0.8)),
+                  location=(1.6, 1.6, 0.0), scale=(9.0, 9.0, 1.0))
+    light("SUN", "Sun", (0.6, 0.0, 9.0), target=(1.6, 1.8, 0.0), energy=2.5)
+    S.camera((1.6, -5.5, 4.5), (1.6, 1.8, 1.0))
+    ref, rv, own = _compare(scene, tmp_path, "mesh under a cloud, in its shadow")
+    # The shadow itself: ground that Eevee's own volumetrics leave sunlit (no volume shadow on
+    # surfaces) is dark in Cycles, and the add-on matches it there.
+    lit = own.mean(-1) > 0.5
+    r, a = ref.mean(-1)[lit], rv.mean(-1)[lit]
+    shade = r < 0.1
+    print(f"[mesh under a cloud] shadowed ground pixels: {int(shade.sum())}, Cycles mean {r[shade].mean():.3f}, "
+          f"rayvolume {a[shade].mean():.3f}, Eevee volumetrics {own.mean(-1)[lit][shade].mean():.3f}")
+    assert shade.sum() >= 20
+    assert np.abs(a[shade] - r[shade]).max() < 0.05

@@ -1,0 +1,181 @@
+"""The dominant sun's volume shadow on meshes: its transmittance T_sun through the volume.
+
+Eevee's own volumetrics cast no shadow on surfaces; here the sun's transmittance volume (already
+built for the in-scattering, lights_update.dominant) is stored as a second atlas and read by the
+wrapped materials. A shading point is moved along the direction towards the sun to where that
+ray enters the grid (itself when it is inside; the grid's far side from the sun when it is
+under the volume), and T_sun there scales the surface's shading. Approximation, forced by
+Eevee's shading model (a node tree cannot reach one light's contribution): the factor scales
+the whole surface shading - its response to the other lights and the world, and its emission,
+too - so it is exact only for a surface lit by that sun alone. One sun per volume (the strongest),
+grey (luminance) transmittance.
+
+setup() creates the image and node groups (operators only); write() updates them in place.
+"""
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from ..logic import atlas, camera_math
+from . import lights_update, names, node_groups, wrap_materials
+from .node_wiring import Wiring
+
+SHADOW_REACH = 1.0e3     # how far below a volume (world units) meshes are wrapped to receive its shadow
+_written = {}            # volume name -> key of the T_sun last written
+
+
+def _image(obj):
+    name = names.per_volume("shadow", obj.name)
+    img = bpy.data.images.get(name)
+    if img is None:
+        img = names.tag(bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True))
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.use_half_precision = False
+    return img
+
+
+def _build_shadow(group, obj, sampler):
+    """Shading point -> T_sun at its entry point into the grid along the way to the sun."""
+    group.interface.new_socket("Factor", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    w = Wiring(group)
+    gout = w.node("NodeGroupOutput")
+    q = node_groups._index_from_object_space(w, obj)      # noqa: SLF001 (same package, same map)
+    d = w.node("ShaderNodeCombineXYZ", name="RV_dir")       # towards the sun, index space
+    inv = w.node("ShaderNodeCombineXYZ", name="RV_inv")     # 1 / d per component
+    hi = w.node("ShaderNodeCombineXYZ", name="RV_hi")       # grid size - 1
+    t1 = w.vmath("MULTIPLY", w.vmath("SUBTRACT", (0.0, 0.0, 0.0), q), inv.outputs[0])
+    t2 = w.vmath("MULTIPLY", w.vmath("SUBTRACT", hi.outputs[0], q), inv.outputs[0])
+    ax, ay, az = w.separate(w.vmath("MINIMUM", t1, t2))
+    bx, by, bz = w.separate(w.vmath("MAXIMUM", t1, t2))
+    near = w.math("MAXIMUM", w.math("MAXIMUM", ax, ay), w.math("MAXIMUM", az, 0.0))
+    far = w.math("MINIMUM", w.math("MINIMUM", bx, by), bz)
+    hit = w.math("LESS_THAN", near, w.math("ADD", far, 1e-4))
+    p = w.vmath("MULTIPLY_ADD", d.outputs[0], w.combine(near, near, near), q)
+    samp = w.node("ShaderNodeGroup", name="RV_shadow_sampler")
+    samp.node_tree = sampler
+    w.feed(samp.inputs["Index"], p)
+    on = w.value("RV_shadow_on", 0.0)
+    dark = w.math("MULTIPLY", w.math("MULTIPLY", hit, on), w.math("SUBTRACT", 1.0, samp.outputs["Transmittance"]))
+    w.feed(gout.inputs["Factor"], w.math("SUBTRACT", 1.0, dark))
+
+
+def _groups(obj):
+    image = _image(obj)
+    sampler = node_groups._get_or_create(names.per_volume("shadow_sampler", obj.name),  # noqa: SLF001
+                                         node_groups._build_sampler, image)          # noqa: SLF001
+    for n in sampler.nodes:
+        if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
+            n.image = image
+    group = node_groups._get_or_create(names.per_volume("shadow_factor", obj.name),  # noqa: SLF001
+                                       _build_shadow, obj, sampler)
+    group.nodes["RV_shadow_sampler"].node_tree = sampler
+    group.nodes["RV_coords"].object = obj
+    return image, sampler, group
+
+
+def _shadow_box(obj, corners_object, direction):
+    """World AABB of the volume's box swept SHADOW_REACH along the sun's propagation."""
+    m = camera_math.as_matrix(obj.matrix_world)
+    cw = (m @ np.c_[corners_object, np.ones(len(corners_object))].T).T[:, :3]
+    swept = np.vstack([cw, cw + SHADOW_REACH * np.asarray(direction)])
+    return swept.min(axis=0), swept.max(axis=0)
+
+
+def setup(scene, obj, composite, corners_object, hull, reports):
+    """At Set Up: if a sun shadows this volume, add the shadow atlas and groups, link the factor
+    into the volume's composite group, and wrap the meshes in the shadow's reach."""
+    best = lights_update.dominant.get(obj.name)
+    if hull is not None:
+        hull.visible_shadow = False     # the hull is a compositing surface, not an occluder
+    if best is None:
+        return
+    image, sampler, group = _groups(obj)
+    node = composite.nodes.get("RV_shadow")
+    if node is None:
+        node = composite.nodes.new("ShaderNodeGroup")
+        node.name = node.label = "RV_shadow"
+    node.node_tree = group
+    lf = composite.nodes.get("RV_light_factor")
+    if lf is not None and not lf.inputs[1].is_linked:
+        composite.links.new(node.outputs["Factor"], lf.inputs[1])
+    lo, hi = _shadow_box(obj, corners_object, best[0].direction)
+    for o in scene.objects:
+        if o.type != "MESH" or names.tagged(o) or not o.visible_get():
+            continue
+        pts = np.array([(o.matrix_world @ Vector(c))[:] for c in o.bound_box])
+        if not camera_math.boxes_overlap(lo, hi, pts.min(axis=0), pts.max(axis=0)):
+            continue
+        for slot in o.material_slots:
+            mat = slot.material
+            if mat is None or names.tagged(mat) or wrap_materials.is_wrapped(mat):
+                continue
+            ok, warn = wrap_materials.wrap_surface(mat, composite)
+            if warn:
+                reports.append(("WARNING", f"{o.name}: {warn}"))
+    _written.pop(obj.name, None)
+    write(obj, obj.matrix_world)
+
+
+def write(obj, obj_matrix_world, a2w=None):
+    """Handler-safe: T_sun into the shadow atlas and the per-frame constants, only if changed."""
+    group = bpy.data.node_groups.get(names.per_volume("shadow_factor", obj.name))
+    if group is None:
+        return
+    nodes = group.nodes
+    best = lights_update.dominant.get(obj.name)
+    on = nodes["RV_shadow_on"].outputs[0]
+    if best is None:
+        if on.default_value != 0.0:
+            on.default_value = 0.0
+        return
+    light, trans, serial = best
+    a2w = lights_update.last_a2w.get(obj.name) if a2w is None else a2w
+    if a2w is None:
+        return
+    t = trans if trans.ndim == 3 else trans @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    key = serial
+    image = bpy.data.images.get(names.per_volume("shadow", obj.name))
+    sampler = bpy.data.node_groups.get(names.per_volume("shadow_sampler", obj.name))
+    if image is None or sampler is None:
+        return
+    layout = atlas.layout_for(t.shape)
+    if _written.get(obj.name) != key:
+        pixels = atlas.pack(np.repeat(t[..., None], 3, axis=-1), t, layout)
+        if tuple(image.size) != (layout.width, layout.height):
+            image.scale(layout.width, layout.height)
+        image.pixels.foreach_set(pixels.ravel())
+        image.update()
+        _written[obj.name] = key
+    vals = {"nx": layout.nx, "ny": layout.ny, "nz": layout.nz, "cols": layout.cols,
+            "width": layout.width, "height": layout.height}
+    for c, v in vals.items():
+        s = sampler.nodes["RV_" + c].outputs[0]
+        if s.default_value != float(v):
+            s.default_value = float(v)
+    o2a = np.linalg.inv(np.linalg.inv(camera_math.as_matrix(obj_matrix_world)) @ a2w)
+    for r in range(3):
+        row = tuple(float(x) for x in o2a[r][:3])
+        sock = nodes[f"RV_row{r}"].inputs[1]
+        if tuple(sock.default_value) != row:
+            sock.default_value = row
+        off = nodes[f"RV_off{r}"].outputs[0]
+        if off.default_value != float(o2a[r][3]):
+            off.default_value = float(o2a[r][3])
+    d = np.linalg.solve(a2w[:3, :3], -np.asarray(light.direction, np.float64))
+    d = d / np.linalg.norm(d)
+    d = np.where(np.abs(d) < 1e-7, np.where(d < 0, -1e-7, 1e-7), d)    # no division by zero
+    for name, vec in (("RV_dir", d), ("RV_inv", 1.0 / d), ("RV_hi", np.asarray(t.shape, np.float64) - 1.0)):
+        for i, x in enumerate(vec):
+            sock = nodes[name].inputs[i]
+            if sock.default_value != float(x):
+                sock.default_value = float(x)
+    if on.default_value != 1.0:
+        on.default_value = 1.0
+
+
+def forget(name=None):
+    if name is None:
+        _written.clear()
+    else:
+        _written.pop(name, None)
