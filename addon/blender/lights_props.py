@@ -3,11 +3,17 @@ import bpy
 from bpy.props import BoolProperty, PointerProperty
 
 
+def _tag(self, context):
+    # A registered property's change does not by itself reach the depsgraph handler: tag the
+    # light so the inputs hash of every lit volume sees it.
+    self.id_data.update_tag()
+
+
 class RV_PG_light_settings(bpy.types.PropertyGroup):
-    use_scattering: BoolProperty(name="Lights Ray-Volumes", default=True,
+    use_scattering: BoolProperty(name="Lights Ray-Volumes", default=True, update=_tag,
                                  description="This light scatters in the ray-volumes (one transmittance "
                                              "build per lit volume, reused while neither moves)")
-    use_volume_shadow: BoolProperty(name="Volume Shadows on Meshes", default=True,
+    use_volume_shadow: BoolProperty(name="Volume Shadows on Meshes", default=True, update=_tag,
                                     description="A sun: meshes under a ray-volume get its transmittance "
                                                 "(the strongest such sun only)")
 

@@ -56,7 +56,8 @@ def scene_lights(scene, depsgraph):
         light = lighting.from_blender(
             ob.name, d.type, color, d.energy, camera_math.as_matrix(ob.evaluated_get(depsgraph).matrix_world),
             exposure=getattr(d, "exposure", 0.0), spot_size=getattr(d, "spot_size", math.pi),
-            spot_blend=getattr(d, "spot_blend", 0.0))
+            spot_blend=getattr(d, "spot_blend", 0.0), radius=getattr(d, "shadow_soft_size", 0.0),
+            soft_falloff=getattr(d, "use_soft_falloff", True))
         out.append((light, d.type == "SUN" and (s is None or s.use_volume_shadow)))
     world = world_radiance(scene)
     if world is not None and max(world) > 0.0:
@@ -83,9 +84,9 @@ def world_radiance(scene):
 
 
 def _light_key(light):
-    return (light.name, light.kind, light.isotropic,
+    return (light.name, light.kind, light.isotropic, light.soft,
             tuple(round(float(x), 7) for x in (*light.power, *light.position, *light.direction,
-                                                light.cos_half, light.blend)))
+                                                light.cos_half, light.blend, light.radius)))
 
 
 def key(scene, depsgraph, obj):

@@ -38,6 +38,8 @@ class Light:
     cos_half: float = -1.0      # SPOT: cos(spot_size / 2)
     blend: float = 0.0          # SPOT: spot_blend
     isotropic: bool = False     # the world's light: phase 1 / (4 pi) whatever g
+    radius: float = 0.0         # POINT/SPOT: Blender's light radius (shadow_soft_size)
+    soft: bool = True           # POINT/SPOT: use_soft_falloff
 
 
 def _unit(v, what):
@@ -48,7 +50,8 @@ def _unit(v, what):
     return v / n
 
 
-def from_blender(name, kind, color, energy, matrix_world, exposure=0.0, spot_size=math.pi, spot_blend=0.0):
+def from_blender(name, kind, color, energy, matrix_world, exposure=0.0, spot_size=math.pi, spot_blend=0.0,
+                 radius=0.0, soft_falloff=True):
     """A Blender light's values -> Light in Cycles' units (see the module docstring)."""
     if kind not in ("SUN", "POINT", "SPOT"):
         raise ValueError(f"light '{name}': kind must be SUN, POINT or SPOT, not {kind!r}")
@@ -60,9 +63,10 @@ def from_blender(name, kind, color, energy, matrix_world, exposure=0.0, spot_siz
     if kind == "SUN":
         return Light(name, kind, tuple(strength), direction=tuple(axis))
     inten = tuple(strength * INV_4PI)
+    r = max(float(radius), 0.0)
     if kind == "POINT":
-        return Light(name, kind, inten, position=tuple(m[:3, 3]))
-    return Light(name, kind, inten, position=tuple(m[:3, 3]), direction=tuple(axis),
+        return Light(name, kind, inten, position=tuple(m[:3, 3]), radius=r, soft=bool(soft_falloff))
+    return Light(name, kind, inten, position=tuple(m[:3, 3]), direction=tuple(axis), radius=r, soft=bool(soft_falloff),
                  cos_half=math.cos(min(max(float(spot_size), 0.0), math.pi) / 2.0),
                  blend=min(max(float(spot_blend), 0.0), 1.0))
 
@@ -117,6 +121,23 @@ def transmittance_request(light, index_to_world):
     return out
 
 
+def falloff(d2, radius, soft, h):
+    """Fluence per unit intensity at squared distance d2 from a point/spot light of `radius`.
+
+    Soft falloff (Blender's default): the light is a disc of radius R facing the point, as
+    Cycles samples it, so 1 / (d^2 + R^2). Without it, a sphere: its solid angle times its
+    radiance, 2 (1 - sqrt(1 - R^2 / d^2)) / R^2 (-> 1 / d^2 far away), held at 2 / R^2
+    inside. Below a voxel the 1 / d^2 peak is replaced by its mean over the voxel (EPS2)."""
+    d2 = np.asarray(d2, dtype=np.float64)
+    reg = EPS2 * h * h
+    r2 = float(radius) ** 2
+    if r2 <= reg or soft:
+        return 1.0 / (d2 + max(r2, reg))
+    x = np.clip(r2 / np.maximum(d2, r2), 0.0, 1.0)
+    # 1 - sqrt(1 - x) = x / (1 + sqrt(1 - x)): no cancellation far from the light
+    return 2.0 * (x / (1.0 + np.sqrt(1.0 - x))) / r2
+
+
 def irradiance(light, positions, h):
     """-> (E (..., 3) unshadowed irradiance at each position, propagation unit vectors (..., 3))."""
     p = np.asarray(positions, dtype=np.float64)
@@ -128,7 +149,7 @@ def irradiance(light, positions, h):
     d2 = np.einsum("...i,...i->...", r, r)
     d = np.sqrt(d2)
     prop = r / np.maximum(d, 1e-30)[..., None]
-    fall = 1.0 / (d2 + EPS2 * h * h)
+    fall = falloff(d2, light.radius, light.soft, h)
     if light.kind == "SPOT":
         fall = fall * spot_factor(prop @ np.asarray(light.direction, np.float64), light.cos_half, light.blend)
     return fall[..., None] * power, prop
@@ -179,7 +200,7 @@ def influence_bound(light, box_min, box_max, sigma_s_max, g, h):
     else:
         pos = np.asarray(light.position, np.float64)
         dmin = float(np.linalg.norm(np.maximum(np.maximum(lo - pos, pos - hi), 0.0)))
-        e = power / (dmin * dmin + EPS2 * h * h)
+        e = power * float(falloff(dmin * dmin, light.radius, light.soft, h))
         if light.kind == "SPOT" and dmin > 0.0:
             centre = 0.5 * (lo + hi)
             radius = 0.5 * float(np.linalg.norm(hi - lo)) + h

@@ -55,17 +55,18 @@ def diffuse_material(name, color):
     return m
 
 
-def light(kind, name, location, target=None, energy=1.0, color=(1, 1, 1)):
+def light(kind, name, location, target=None, energy=1.0, color=(1, 1, 1), radius=0.0):
     d = bpy.data.lights.new(name, kind)
     d.energy = energy
     d.color = color
     if kind == "SUN":
         d.angle = 0.0               # a delta sun in both engines
     else:
-        d.shadow_soft_size = 0.0    # a point light (no sphere)
+        d.shadow_soft_size = radius     # 0: a point light
     ob = bpy.data.objects.new(name, d)
     bpy.context.scene.collection.objects.link(ob)
     ob.location = location
+    ob.visible_camera = False       # Cycles would show a light with a radius; Eevee never does
     if target is not None:
         S.look_at(ob, target)       # lights shine along their -Z, like cameras look
     return ob
@@ -130,7 +131,9 @@ def test_smoke_column_lit_by_a_point_light_inside_it(addon_on, tmp_path):
     # Forward scattering (g = 0.5) on a light inside the medium: every eye-to-light angle occurs,
     # so the phase function's sign convention is tested too.
     S.volume_object(path, material=cloud_material("Smoke", density=3.0, anisotropy=0.5))
-    light("POINT", "Bulb", (1.2, 1.3, 1.6), energy=15.0)
+    # A bulb of radius 0.2 (two voxels) with Blender's default soft falloff: a radius-0 point
+    # light's 1 / b peak along rays passing within a pixel of it has no voxel-scale form.
+    light("POINT", "Bulb", (1.2, 1.3, 1.6), energy=40.0, radius=0.2)
     S.camera((1.2, -3.2, 2.0), (1.2, 1.2, 1.9))
     _compare(bpy.context.scene, tmp_path, "smoke column lit by a point light inside it")
 
