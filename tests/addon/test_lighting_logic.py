@@ -215,3 +215,30 @@ def test_unlit_materials_build_no_light(addon_on, tmp_path):
     bpy.data.objects["Fog"].data.materials[0] = cloud_material("C2")
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     assert lights_update.light_build_count == n0
+
+
+def test_volume_shadow_setup_and_exact_remove(addon_on, tmp_path):
+    """A sun over a cloud: the ground below (outside the volume's box) is wrapped for the shadow,
+    the shadow atlas holds T_sun; remove() restores every datablock and material exactly."""
+    from test_lighting import diffuse_material
+    from test_setup_remove import scene_snapshot
+    scene = bpy.context.scene
+    _lit_scene(tmp_path)
+    ground = S.mesh_object("plane", "Ground", diffuse_material("Ground", (0.8, 0.8, 0.8)),
+                           location=(0.8, 0.8, -2.0), scale=(6.0, 6.0, 1.0))
+    far = S.mesh_object("cube", "FarAway", diffuse_material("Far", (0.8, 0.2, 0.2)), location=(40.0, 0.0, 0.0))
+    before = scene_snapshot()
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert "rayvolume_wrap" in ground.material_slots[0].material
+    assert "rayvolume_wrap" not in far.material_slots[0].material
+    img = bpy.data.images["RV_shadow_Fog"]
+    px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
+    img.pixels.foreach_get(px)
+    t = px[3::4]
+    assert t.min() < 0.5 and t.max() <= 1.0 + 1e-6          # the cloud's own transmittance from the sun
+    group = bpy.data.node_groups["RV_shadow_factor_Fog"]
+    assert group.nodes["RV_shadow_on"].outputs[0].default_value == 1.0
+    assert bpy.data.objects["RV_hull_Fog"].visible_shadow is False
+    bpy.ops.rayvolume.remove()
+    assert scene_snapshot() == before
+    del scene
