@@ -35,6 +35,41 @@ def write_exr(path, rgba):
         raise OSError(f"cannot write {path}")
 
 
+# (image, node groups whose per-frame constants go with it): the ray-volume atlas, and the
+# dominant sun's transmittance atlas of lit volumes (shadows.py), where there is one.
+_BAKED = (("atlas", ("sampler",)), ("shadow", ("shadow_sampler", "shadow_factor")))
+
+
+def _keyframe_constants(grp, f):
+    for n in grp.nodes:
+        if n.name.startswith("RV_") and n.bl_idname == "ShaderNodeValue":
+            n.outputs[0].keyframe_insert("default_value", frame=f)
+        elif n.name.startswith("RV_row"):
+            n.inputs[1].keyframe_insert("default_value", frame=f)
+        elif n.name.startswith("RV_") and n.bl_idname == "ShaderNodeCombineXYZ":
+            for s in n.inputs:
+                s.keyframe_insert("default_value", frame=f)
+    if grp.animation_data and grp.animation_data.action:
+        names.tag(grp.animation_data.action)
+
+
+def _switch_to_sequence(src, image_kind, sampler_kind, folder, start, end):
+    img = bpy.data.images.get(names.per_volume(image_kind, src))
+    if img is None:
+        return
+    img.source = "SEQUENCE"
+    img.filepath = os.path.join(folder, f"{names.per_volume(image_kind, src)}_{start:04d}.exr")
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    grp = bpy.data.node_groups[names.per_volume(sampler_kind, src)]
+    for n in grp.nodes:
+        if n.bl_idname == "ShaderNodeTexImage":
+            n.image_user.frame_start = start
+            n.image_user.frame_duration = end - start + 1
+            n.image_user.frame_offset = start - 1
+            n.image_user.use_auto_refresh = True
+
+
 def bake(context, start, end, folder):
     scene = context.scene
     folder = bpy.path.abspath(folder)
@@ -50,20 +85,19 @@ def bake(context, start, end, folder):
             handlers.update_scene(scene, context.evaluated_depsgraph_get())
             for hull in hulls:
                 src = hull[names.SOURCE_KEY]
-                img = bpy.data.images[names.per_volume("atlas", src)]
-                w, h = img.size
-                px = np.empty(w * h * 4, dtype=np.float32)
-                img.pixels.foreach_get(px)
-                write_exr(os.path.join(folder, f"{names.per_volume('atlas', src)}_{f:04d}.exr"),
-                          px.reshape(h, w, 4))
-                grp = bpy.data.node_groups[names.per_volume("sampler", src)]
-                for n in grp.nodes:
-                    if n.name.startswith("RV_") and n.bl_idname == "ShaderNodeValue":
-                        n.outputs[0].keyframe_insert("default_value", frame=f)
-                    elif n.name.startswith("RV_row"):
-                        n.inputs[1].keyframe_insert("default_value", frame=f)
-                if grp.animation_data and grp.animation_data.action:
-                    names.tag(grp.animation_data.action)
+                for image_kind, group_kinds in _BAKED:
+                    img = bpy.data.images.get(names.per_volume(image_kind, src))
+                    if img is None:     # e.g. no volume shadow for this volume
+                        continue
+                    w, h = img.size
+                    px = np.empty(w * h * 4, dtype=np.float32)
+                    img.pixels.foreach_get(px)
+                    write_exr(os.path.join(folder, f"{names.per_volume(image_kind, src)}_{f:04d}.exr"),
+                              px.reshape(h, w, 4))
+                    for kind in group_kinds:
+                        grp = bpy.data.node_groups.get(names.per_volume(kind, src))
+                        if grp is not None:
+                            _keyframe_constants(grp, f)
                 written += 1
             wm.progress_update(f)
             if bpy.app.background:
@@ -71,19 +105,8 @@ def bake(context, start, end, folder):
     finally:
         wm.progress_end()
     for hull in hulls:
-        src = hull[names.SOURCE_KEY]
-        img = bpy.data.images[names.per_volume("atlas", src)]
-        img.source = "SEQUENCE"
-        img.filepath = os.path.join(folder, f"{names.per_volume('atlas', src)}_{start:04d}.exr")
-        img.colorspace_settings.name = "Non-Color"
-        img.alpha_mode = "CHANNEL_PACKED"
-        grp = bpy.data.node_groups[names.per_volume("sampler", src)]
-        for n in grp.nodes:
-            if n.bl_idname == "ShaderNodeTexImage":
-                n.image_user.frame_start = start
-                n.image_user.frame_duration = end - start + 1
-                n.image_user.frame_offset = start - 1
-                n.image_user.use_auto_refresh = True
+        for image_kind, group_kinds in _BAKED:
+            _switch_to_sequence(hull[names.SOURCE_KEY], image_kind, group_kinds[0], folder, start, end)
     scene.rayvolume.enabled = False   # baked: the handlers must not overwrite the sequence
     scene.frame_set(keep)
     return written

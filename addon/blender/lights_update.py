@@ -93,6 +93,11 @@ def key(scene, depsgraph, obj):
     """What the volume's inputs key must add so that a light change rebuilds it."""
     if not obj.rayvolume.use_lighting:
         return ("unlit",)
+    hit = _media.get(obj.name)
+    if hit is not None and not hit[1]["scattering"].any():
+        # Known not to scatter (its material or data changing rebuilds it anyway): light moves
+        # must not rebuild its eye pass either.
+        return ("no scattering",)
     lights, _ = scene_lights(scene, depsgraph)
     return tuple((_light_key(li), sh) for li, sh in lights)
 

@@ -138,6 +138,18 @@ def test_smoke_column_lit_by_a_point_light_inside_it(addon_on, tmp_path):
     _compare(bpy.context.scene, tmp_path, "smoke column lit by a point light inside it")
 
 
+def test_smoke_column_lit_by_a_spot_from_below(addon_on, tmp_path):
+    """A spot's cone (size 50 deg, blend 0.3) cutting across the column: cone edge, blend and the
+    spot's intensity convention against Cycles."""
+    path = S.write_vdb(tmp_path / "smoke.vdb", {"density": column()}, voxel_size=0.1)
+    S.volume_object(path, material=cloud_material("Smoke", density=3.0, anisotropy=0.5))
+    spot = light("SPOT", "Spot", (2.6, 0.2, 0.2), target=(1.2, 1.2, 2.2), energy=600.0)
+    spot.data.spot_size = math.radians(50.0)
+    spot.data.spot_blend = 0.3
+    S.camera((1.2, -3.2, 2.0), (1.2, 1.2, 1.9))
+    _compare(bpy.context.scene, tmp_path, "smoke column lit by a spot from below")
+
+
 def test_mesh_under_a_cloud_in_its_shadow(addon_on, tmp_path):
     scene = bpy.context.scene
     path = S.write_vdb(tmp_path / "cloud.vdb", {"density": S.ball(32, radius=0.45, soft=0.3)}, voxel_size=0.1)

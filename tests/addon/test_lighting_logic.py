@@ -210,6 +210,10 @@ def test_unlit_materials_build_no_light(addon_on, tmp_path):
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     assert lights_update.light_build_count == n0
     assert lights_update.last_stats["Fog"][0]["status"] == "skipped: no scattering"
+    n_eye = volume_update.build_count
+    bpy.data.objects["Sun"].location.x += 1.0       # a light move cannot change a non-scattering volume
+    bpy.context.view_layer.update()
+    assert volume_update.build_count == n_eye
     bpy.ops.rayvolume.remove()
     bpy.data.objects["Fog"].rayvolume.use_lighting = False   # per-volume switch
     bpy.data.objects["Fog"].data.materials[0] = cloud_material("C2")
@@ -242,3 +246,18 @@ def test_volume_shadow_setup_and_exact_remove(addon_on, tmp_path):
     bpy.ops.rayvolume.remove()
     assert scene_snapshot() == before
     del scene
+
+
+def test_bake_writes_the_shadow_atlas_too(addon_on, tmp_path):
+    from test_lighting import diffuse_material
+    _lit_scene(tmp_path)
+    S.mesh_object("plane", "Ground", diffuse_material("Ground", (0.8, 0.8, 0.8)),
+                  location=(0.8, 0.8, -2.0), scale=(6.0, 6.0, 1.0))
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    folder = tmp_path / "bake"
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(folder)) == {"FINISHED"}
+    assert (folder / "RV_shadow_Fog_0001.exr").exists() and (folder / "RV_shadow_Fog_0002.exr").exists()
+    img = bpy.data.images["RV_shadow_Fog"]
+    assert img.source == "SEQUENCE"
+    baked = S.read_exr(str(folder / "RV_shadow_Fog_0001.exr"))
+    assert baked.min() < 0.5            # the cloud's shadow is in the baked transmittance
