@@ -102,6 +102,10 @@ def key(scene, depsgraph, obj):
     return tuple((_light_key(li), sh) for li, sh in lights)
 
 
+def remember_media(name, k, media):
+    _media[name] = (k, media)
+
+
 def _media_for(obj, desc, data, data_key):
     k = (data_key, json.dumps(desc, sort_keys=True))
     hit = _media.get(obj.name)

@@ -82,7 +82,10 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key):
         data = grids_read.read(obj, depsgraph, needed)
     except grids_read.GridReadError as e:
         raise VolumeError(str(e)) from None
-    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"])
+    media = material_eval.evaluate_media(desc, data["grids"], data["shape"])
+    lights_update.remember_media(obj.name, (data_key, desc_key), media)   # evaluated once for both
+    ext, emi, warn = media["extinction"], media["emission"], media["warnings"]
+    warn = warn + ([material_eval.SCATTER_NOTE] if media["scatter_seen"] else [])
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
     _grid_cache[obj.name] = ((data_key, desc_key), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
