@@ -79,17 +79,20 @@ def world_light(name, radiance):
 
 def hg_phase(cos_theta, g):
     """Henyey-Greenstein phase function, normalised to 1 over the sphere (Cycles' convention:
-    g > 0 scatters forward, cos_theta between the light's propagation and the outgoing ray)."""
+    g > 0 scatters forward, cos_theta between the light's propagation and the outgoing ray).
+    Keeps a float32 input float32 (per-voxel work every camera change)."""
     g = float(np.clip(g, -G_LIMIT, G_LIMIT))
-    c = np.clip(np.asarray(cos_theta, dtype=np.float64), -1.0, 1.0)
+    c = np.asarray(cos_theta)
+    c = np.clip(c if c.dtype == np.float32 else c.astype(np.float64), -1.0, 1.0)
     if abs(g) < 1e-6:
         return np.full(c.shape, INV_4PI)
-    d = 1.0 + g * g - 2.0 * g * c
-    return (1.0 - g * g) * INV_4PI / (d * np.sqrt(d))
+    d = (1.0 + g * g) - (2.0 * g) * c
+    return ((1.0 - g * g) * INV_4PI) / (d * np.sqrt(d))
 
 
 def spot_factor(cos_angle, cos_half, blend):
-    cos_angle = np.asarray(cos_angle, dtype=np.float64)
+    cos_angle = np.asarray(cos_angle)
+    cos_angle = cos_angle if cos_angle.dtype == np.float32 else cos_angle.astype(np.float64)
     width = (1.0 - cos_half) * blend
     if width <= 1e-12:
         return (cos_angle > cos_half).astype(np.float64)
@@ -128,7 +131,8 @@ def falloff(d2, radius, soft, h):
     Cycles samples it, so 1 / (d^2 + R^2). Without it, a sphere: its solid angle times its
     radiance, 2 (1 - sqrt(1 - R^2 / d^2)) / R^2 (-> 1 / d^2 far away), held at 2 / R^2
     inside. Below a voxel the 1 / d^2 peak is replaced by its mean over the voxel (EPS2)."""
-    d2 = np.asarray(d2, dtype=np.float64)
+    d2 = np.asarray(d2)
+    d2 = d2 if d2.dtype == np.float32 else d2.astype(np.float64)
     reg = EPS2 * h * h
     r2 = float(radius) ** 2
     if r2 <= reg or soft:
@@ -145,44 +149,51 @@ def irradiance(light, positions, h):
     if light.kind == "SUN":
         prop = np.broadcast_to(np.asarray(light.direction, np.float64), p.shape)
         return np.broadcast_to(power, p.shape), prop
-    r = p - np.asarray(light.position, np.float64)
+    # The difference in double precision (a scene far from the origin), the rest in float32.
+    r = (p - np.asarray(light.position, np.float64)).astype(np.float32)
     d2 = np.einsum("...i,...i->...", r, r)
     d = np.sqrt(d2)
-    prop = r / np.maximum(d, 1e-30)[..., None]
+    prop = r / np.maximum(d, np.float32(1e-30))[..., None]
     fall = falloff(d2, light.radius, light.soft, h)
     if light.kind == "SPOT":
-        fall = fall * spot_factor(prop @ np.asarray(light.direction, np.float64), light.cos_half, light.blend)
-    return fall[..., None] * power, prop
+        fall = fall * spot_factor(prop @ np.asarray(light.direction, np.float32), light.cos_half, light.blend)
+    return fall[..., None] * power.astype(np.float32), prop
 
 
 def to_eye(positions, eye=None, view_direction=None):
     """Unit vectors from each position towards the eye (perspective), or -view_direction (ortho)."""
-    p = np.asarray(positions, dtype=np.float64)
+    p = np.asarray(positions)
     if eye is None:
-        return np.broadcast_to(-_unit(view_direction, "view_direction"), p.shape)
-    w = np.asarray(eye, np.float64) - p
+        return np.broadcast_to(-_unit(view_direction, "view_direction").astype(np.float32), p.shape)
+    # The difference in double precision (a scene far from the origin), the rest in float32.
+    w = (np.asarray(eye, np.float64) - p).astype(np.float32)
     n = np.sqrt(np.einsum("...i,...i->...", w, w))
-    return w / np.maximum(n, 1e-30)[..., None]
+    return w / np.maximum(n, np.float32(1e-30))[..., None]
 
 
 def in_scattered(sigma_s, g, terms, positions, h, eye=None, view_direction=None):
     """sigma_s * sum_l E_l T_l p(cos theta_l): float32 (..., 3) radiance per length.
 
-    sigma_s: (...) grey or (..., 3); terms: [(Light, T_l (...) or (..., 3))]."""
-    p = np.asarray(positions, dtype=np.float64)
-    out = np.zeros(p.shape, dtype=np.float64)
+    sigma_s: (...) grey or (..., 3); terms: [(Light, T_l (...) or (..., 3))]. Runs per camera
+    change, so it works in float32 and keeps a sun's constant irradiance unbroadcast."""
+    p = np.asarray(positions)
+    out = np.zeros(p.shape, dtype=np.float32)
     w_eye = to_eye(p, eye, view_direction)
     for light, trans in terms:
-        e, prop = irradiance(light, p, h)
-        if light.isotropic:
-            ph = INV_4PI
+        t = np.asarray(trans, np.float32)
+        t = t if t.ndim == p.ndim else t[..., None]
+        if light.kind == "SUN":
+            e = np.asarray(light.power, np.float32)
+            cos = w_eye @ np.asarray(light.direction, np.float32)
         else:
-            ph = hg_phase(np.einsum("...i,...i->...", prop, w_eye), g)[..., None]
-        t = np.asarray(trans, np.float64)
-        out += e * ph * (t if t.ndim == p.ndim else t[..., None])
-    s = np.asarray(sigma_s, np.float64)
-    out *= s if s.ndim == p.ndim else s[..., None]
-    return np.nan_to_num(out, nan=0.0, posinf=0.0).astype(np.float32)
+            e, prop = irradiance(light, p, h)
+            e = e.astype(np.float32)
+            cos = np.einsum("...i,...i->...", prop.astype(np.float32), w_eye)
+        ph = np.float32(INV_4PI) if light.isotropic else hg_phase(cos, g).astype(np.float32)[..., None]
+        out += e * ph * t
+    sg = np.asarray(sigma_s, np.float32)
+    out *= sg if sg.ndim == p.ndim else sg[..., None]
+    return np.nan_to_num(out, nan=0.0, posinf=0.0)
 
 
 def influence_bound(light, box_min, box_max, sigma_s_max, g, h):
