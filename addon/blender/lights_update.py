@@ -89,14 +89,20 @@ def _light_key(light):
                                                 light.cos_half, light.blend, light.radius)))
 
 
-def key(scene, depsgraph, obj):
+_SCATTERING_NODES = ("ShaderNodeVolumePrincipled", "ShaderNodeVolumeScatter")
+
+
+def _may_scatter(desc):
+    """From the material's graph alone (the key must not depend on what is cached)."""
+    return any(desc["nodes"][n]["type"] in _SCATTERING_NODES for n in material_eval.reachable(desc))
+
+
+def key(scene, depsgraph, obj, desc):
     """What the volume's inputs key must add so that a light change rebuilds it."""
     if not obj.rayvolume.use_lighting:
         return ("unlit",)
-    hit = _media.get(obj.name)
-    if hit is not None and not hit[1]["scattering"].any():
-        # Known not to scatter (its material or data changing rebuilds it anyway): light moves
-        # must not rebuild its eye pass either.
+    if not _may_scatter(desc):
+        # No scattering node feeds the output: light moves must not rebuild its eye pass.
         return ("no scattering",)
     lights, _ = scene_lights(scene, depsgraph)
     return tuple((_light_key(li), sh) for li, sh in lights)

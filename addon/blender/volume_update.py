@@ -170,7 +170,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     if desc is None:
         raise VolumeError(f"{obj.name}: " + "; ".join(warn0))
     data_key = _data_key(obj, depsgraph)
-    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj)
+    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj, desc)
     if not force and _last_key.get(obj.name) == key:
         return None
     (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key)
