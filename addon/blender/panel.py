@@ -57,6 +57,7 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
         sub.prop(o, "interpolation")
         sub.prop(o, "subgrid")
         sub.prop(o, "resolution_scale")
+        col.prop(o, "use_lighting")
 
 
 CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_object)

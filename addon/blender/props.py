@@ -20,6 +20,9 @@ class RV_PG_volume_settings(bpy.types.PropertyGroup):
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
     resolution_scale: FloatProperty(name="Resolution Scale", min=0.1, max=1.0, soft_min=0.25, default=1.0,
                                     description="Voxels per axis of the ray-volume, relative to the grid")
+    use_lighting: BoolProperty(name="Lit by Scene Lights", default=True,
+                               description="Single scattering from the scene's lights and world, and the "
+                                           "dominant sun's shadow on meshes (blender/lights_update.py)")
 
 
 class RV_PG_scene_settings(bpy.types.PropertyGroup):

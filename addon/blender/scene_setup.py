@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import mesh_index, names, node_groups, volume_update, wrap_materials
+from . import mesh_index, names, node_groups, shadows, volume_update, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -149,6 +149,7 @@ def setup(scene, depsgraph):
         wrap_materials.hide_from_eevee(mat)
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
         mesh_index.update(scene, depsgraph, obj, composite)
+        shadows.setup(scene, obj, composite, st["corners"], hull, reports)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from ..logic import atlas, camera_math, core_call, frustum, material_eval, resample
-from . import grids_read, material_read, mesh_index, names, node_groups, props
+from . import grids_read, lights_update, material_read, mesh_index, names, node_groups, props, shadows
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
@@ -26,6 +26,7 @@ class VolumeError(Exception):
 
 
 def forget(name=None):
+    lights_update.forget(name)
     for d in (_last_key, _grid_cache, _scaled_cache):
         if name is None:
             d.clear()
@@ -85,7 +86,10 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
         data = grids_read.read(obj, depsgraph, needed)
     except grids_read.GridReadError as e:
         raise VolumeError(str(e)) from None
-    ext, emi, coloured, warn = material_eval.evaluate(desc, data["grids"], data["shape"], rgb=rgb)
+    media = material_eval.evaluate_media(desc, data["grids"], data["shape"], rgb=rgb)
+    lights_update.remember_media(obj.name, (data_key, desc_key), media)   # evaluated once for both
+    ext, emi, coloured, warn = media["extinction"], media["emission"], media["coloured"], media["warnings"]
+    warn = warn + ([material_eval.SCATTER_NOTE] if media["scatter_seen"] else [])
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
     _grid_cache[obj.name] = ((data_key, desc_key, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
@@ -99,11 +103,12 @@ def _scaled(obj, shape, ext, emi, scale):
     if shape_new == shape:
         return shape, ext, emi, np.eye(4)
     c = _scaled_cache.get(obj.name)
-    if c is not None and c[0] is ext and c[1] == shape_new:
-        return c[2]
+    if c is not None and c[0] is ext and c[1] is emi and c[2] == shape_new:
+        return c[3]
     r = (shape_new, resample.resample(ext, shape_new), resample.resample(emi, shape_new),
          resample.index_map(shape, shape_new))
-    _scaled_cache[obj.name] = (ext, shape_new, r)
+    # keyed on both arrays: lit volumes get a new emission whenever the eye moves
+    _scaled_cache[obj.name] = (ext, emi, shape_new, r)
     return r
 
 
@@ -200,7 +205,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
         raise VolumeError(f"{obj.name}: the scene has no camera")
     desc, warn0 = _material(obj)
     data_key = _data_key(obj, depsgraph)
-    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key)
+    key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj, desc)
     if not force and _last_key.get(obj.name) == key:
         return None
     # RGB transmittance only where setup made its image (coloured absorption); else grey.
@@ -210,10 +215,22 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
 
     t0 = time.perf_counter()
+    # Lighting first, on the grid as read: its light builds and the shadow atlas follow the
+    # volume's own voxels, whatever resolution the eye pass uses (RGB absorption: the lights see
+    # its grey, luminance value).
+    a2o_full = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
+    a2w_full = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o_full
+    interp, sub, _ = props.effective(scene, obj)
+    ext_light = ext if ext.ndim == 3 else np.ascontiguousarray(ext @ material_eval.LUMINANCE.astype(np.float32))
+    emi, lit = lights_update.in_scatter(scene, depsgraph, obj, camera.evaluated_get(depsgraph), desc, data,
+                                        data_key, ext_light, emi, a2w_full, interp, sub, scene.rayvolume.threads)
+    shadows.write(obj, obj.evaluated_get(depsgraph).matrix_world, a2w_full)
+    if lit:     # scattering is lit now, no longer "approximated as absorption"
+        warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
     shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
     t_read += time.perf_counter() - t0
     t0 = time.perf_counter()
-    a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"]) @ new_to_old
+    a2o = a2o_full @ new_to_old
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
     color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
     t_core = time.perf_counter() - t0
