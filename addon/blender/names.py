@@ -6,6 +6,7 @@ PREFIX = "RV_"
 TAG = "rayvolume_owned"
 WRAP_KEY = "rayvolume_wrap"  # custom property on a user material we wrapped: how to restore it
 SOURCE_KEY = "rayvolume_source"  # on our hull object: name of the Volume object it stands for
+MEMBERS_KEY = "rayvolume_members"  # on a joint hull: JSON list of its overlap group's volumes
 COLLECTION = PREFIX + "rayvolume"
 
 NODE_VERSION = 5             # bump when the generated node trees change shape

@@ -17,6 +17,7 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
         col.prop(s, "subgrid")
         col.prop(s, "threads")
         col.prop(s, "use_culling")
+        col.prop(s, "overlap_method")
         col.prop(s, "enabled")
         col.prop(s, "cache_directory")
         row = col.row(align=True)

@@ -31,6 +31,11 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
                          description="1, or 3 for the paper's 3x denser shell lattice")
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
+    # Joint by default: measured against Cycles it beats separate builds on every overlap scene
+    # (README, "Volumes in volumes").
+    overlap_method: EnumProperty(name="Overlapping Volumes", default="JOINT", items=[
+        ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
+        ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other")])
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
     cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
     # Last build, shown in the panel (seconds).

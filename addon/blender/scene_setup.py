@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names, node_groups, volume_update, wrap_materials
+from . import joint_volumes, names, node_groups, volume_update, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -117,21 +117,27 @@ def setup(scene, depsgraph):
     if not volumes:
         return [("WARNING", "no visible Volume object in the scene")]
     stats = []
-    for obj in volumes:
+    # Overlapping volumes share one joint ray-volume, named after the group's first member.
+    for group in joint_volumes.plan(scene, depsgraph, volumes):
+        obj = group[0]
         try:
             image = _image(obj)
             sampler = node_groups.sampler_group(obj, image)
             composite = node_groups.composite_group(obj, sampler)
             hull = _hull(scene, obj, sampler)
-            st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
+            joint_volumes.mark_hull(hull, group)
+            if len(group) > 1:
+                st = joint_volumes.update(scene, depsgraph, group, hull, image, sampler, force=True)
+            else:
+                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
         except volume_update.VolumeError as e:
             reports.append(("ERROR", str(e)))
             _remove_volume(obj.name)
             continue
         stats.append(st)
         reports.extend(("WARNING", w) for w in st["warnings"])
-        mat = volume_update.volume_material(obj)
-        wrap_materials.hide_from_eevee(mat)
+        for member in group:
+            wrap_materials.hide_from_eevee(volume_update.volume_material(member))
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
     if stats:
         scene.rayvolume.is_setup = True
@@ -152,6 +158,7 @@ def _remove_volume(volume_name):
     for coll, db in list(_parts(volume_name)):
         coll.remove(db)
     volume_update.forget(volume_name)
+    joint_volumes.forget(volume_name)
 
 
 def hulls(scene):
@@ -168,8 +175,14 @@ def refresh(scene, depsgraph, force=False):
         sampler = bpy.data.node_groups.get(names.per_volume("sampler", hull[names.SOURCE_KEY]))
         if obj is None or image is None or sampler is None:
             continue
+        members = joint_volumes.members_of(scene, hull)
+        if members == []:       # a member of the joint group is gone: Set Up again regroups
+            continue
         try:
-            st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
+            if members:
+                st = joint_volumes.update(scene, depsgraph, members, hull, image, sampler, force=force)
+            else:
+                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
         except volume_update.VolumeError as e:
             errors.append(str(e))
             continue
@@ -196,4 +209,5 @@ def remove(scene):
     if scene.rayvolume.is_setup:
         scene.rayvolume.is_setup = False
     volume_update.forget()
+    joint_volumes.forget()
     last_errors.clear()

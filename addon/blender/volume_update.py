@@ -10,6 +10,7 @@ import time
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
 from ..logic import atlas, camera_math, core_call, frustum, material_eval
 from . import grids_read, material_read, names, node_groups, props
@@ -17,6 +18,7 @@ from . import grids_read, material_read, names, node_groups, props
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
 build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
+core_calls = 0      # of which reached the core (a volume wholly out of view does not)
 
 
 class VolumeError(Exception):
@@ -101,9 +103,16 @@ def active_camera(scene):
     return scene.objects.get(name, scene.camera)
 
 
-def _update_hull(mesh, corners_object, corners_index):
-    """Hull vertices (volume object space) and their array-index attribute, only if changed."""
-    new = corners_object.astype(np.float32).ravel()
+def _update_hull(hull, corners_object, corners_index):
+    """Hull vertices and their array-index attribute, only if changed. The hull's origin sits at
+    the box centre (vertices relative to it): Eevee sorts blended objects by the depth of their
+    origin, so separate volumes along one line of sight composite far to near (issue 6)."""
+    mesh = hull.data
+    centre = corners_object.mean(axis=0)
+    offset = camera_math.translation(centre)
+    if not np.allclose(camera_math.as_matrix(hull.matrix_parent_inverse), offset, rtol=0, atol=1e-9):
+        hull.matrix_parent_inverse = Matrix(offset.tolist())   # (a nested list would be read as columns)
+    new = (corners_object - centre).astype(np.float32).ravel()
     old = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
     mesh.vertices.foreach_get("co", old)
     attr = mesh.attributes.get(node_groups.HULL_INDEX_ATTRIBUTE)
@@ -139,6 +148,8 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     full = tuple(b - a + 1 for a, b in zip(lo, hi)) == tuple(shape)
     if "eye" in view:
         view["eye"] = view["eye"] - np.asarray(lo, dtype=np.float64)
+    global core_calls
+    core_calls += 1
     try:
         c, t = core_call.build(ext if full else np.ascontiguousarray(ext[sl]),
                                emi if full else np.ascontiguousarray(emi[sl]), view,
@@ -178,8 +189,16 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, data["shape"], a2w)
     t_core = time.perf_counter() - t0
 
+    stats = finish(obj, hull, image, sampler, color, trans, data["shape"], a2o, key)
+    stats.update(read=t_read, core=t_core, built=built, warnings=warn)
+    return stats
+
+
+def finish(obj, hull, image, sampler, color, trans, shape, a2o, key):
+    """Upload one built ray-volume (also a joint one: obj is then its group's anchor volume).
+    a2o: array index -> obj's object space. -> stats dict (upload time, corners, sizes)."""
     t0 = time.perf_counter()
-    layout = atlas.layout_for(data["shape"])
+    layout = atlas.layout_for(shape)
     pixels = atlas.pack(color, trans, layout)
     if tuple(image.size) != (layout.width, layout.height):
         image.scale(layout.width, layout.height)
@@ -188,13 +207,11 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
-    corners = camera_math.hull_corners(data["shape"], a2o)
+    corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
-        _update_hull(hull.data, corners, camera_math.hull_corners(data["shape"], np.eye(4)))
+        _update_hull(hull, corners, camera_math.hull_corners(shape, np.eye(4)))
     t_upload = time.perf_counter() - t0
     _last_key[obj.name] = key
     global build_count
     build_count += 1
-    return {"read": t_read, "core": t_core, "upload": t_upload, "built": built,
-            "total": int(np.prod(data["shape"])),
-            "warnings": warn, "shape": data["shape"], "corners": corners}
+    return {"upload": t_upload, "total": int(np.prod(shape)), "shape": shape, "corners": corners}

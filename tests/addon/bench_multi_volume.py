@@ -1,0 +1,79 @@
+"""Cost of several volumes (issue 6): one volume vs two separate vs two joined into one grid.
+
+    .venv/bin/python tests/addon/bench_multi_volume.py
+
+Cloud A 96^3 (voxel 0.03), cloud B 64^3 (voxel 0.05, rotated, scaled) through it. Per case:
+voxels built, time of a frame whose camera moved (reading + resampling, core, upload; the joint
+grid is resampled only when a member changes, so a camera move costs core + upload only), the time
+of a frame where a member moved (resampled again), and the peak memory the update allocates
+(tracemalloc, numpy included). Cubic interpolation, no culling.
+"""
+import os
+import sys
+import tempfile
+import time
+import tracemalloc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(os.path.dirname(HERE)), HERE]
+
+import bpy  # noqa: E402
+
+import addon  # noqa: E402
+import scenes as S  # noqa: E402
+from addon.blender import scene_setup  # noqa: E402
+
+
+def _frame(scene, move):
+    move()
+    dg = bpy.context.evaluated_depsgraph_get()
+    tracemalloc.start()
+    t = time.perf_counter()
+    scene_setup.refresh(scene, dg)
+    dt = time.perf_counter() - t
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return dt, peak
+
+
+def case(tmp, label, with_b, method):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    addon.register()
+    scene = bpy.context.scene
+    a = S.write_vdb(os.path.join(tmp, "a.vdb"), {"density": S.ball(96, radius=0.45, soft=0.3)}, voxel_size=0.03)
+    S.volume_object(a, name="A", material=S.fog_material("MA"))
+    if with_b:
+        b = S.write_vdb(os.path.join(tmp, "b.vdb"), {"density": S.ball(64, radius=0.45, soft=0.3)},
+                        voxel_size=0.05)
+        vb = S.volume_object(b, name="B", material=S.fog_material("MB"), location=(1.6, 0.9, 0.7))
+        vb.rotation_euler, vb.scale = (0.4, 0.6, 0.9), (1.2, 0.8, 1.0)
+    cam = S.camera((6.5, -3.0, 3.6), (2.0, 1.6, 1.5))
+    scene.rayvolume.use_culling = False
+    scene.rayvolume.overlap_method = method
+    scene.render.resolution_x, scene.render.resolution_y = 160, 90
+    bpy.ops.rayvolume.setup()
+    s = scene.rayvolume
+    rows = []
+    for what, move in (("camera moved", lambda: setattr(cam, "location", (6.4, -3.1, 3.6))),
+                       ("camera moved", lambda: setattr(cam, "location", (6.3, -3.2, 3.6))),
+                       ("volume moved", lambda: setattr(bpy.data.objects["A"], "location", (0.01, 0, 0)))):
+        dt, peak = _frame(scene, move)
+        rows.append((label, what, s.voxels_built, s.time_read, s.time_core, s.time_upload, dt, peak))
+    addon.unregister()
+    return rows
+
+
+def main():
+    tmp = tempfile.mkdtemp(prefix="rv_bench_multi_")
+    rows = case(tmp, "A alone", False, "JOINT")
+    rows += case(tmp, "A + B separate", True, "SEPARATE")
+    rows += case(tmp, "A + B joint", True, "JOINT")
+    print("\n| case | frame | voxels built | reading + resampling ms | core ms | upload ms | frame ms | peak MB |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for label, what, vox, tr, tc, tu, dt, peak in rows:
+        print(f"| {label} | {what} | {vox} | {tr * 1e3:.0f} | {tc * 1e3:.0f} | {tu * 1e3:.0f} | "
+              f"{dt * 1e3:.0f} | {peak / 2 ** 20:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
