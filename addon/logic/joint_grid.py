@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_JOINT_VOXELS = 1 << 23      # 8 M voxels: 128 MB of float32 extinction + emission per build
-_CHUNK = 1 << 18                # points per resampling batch (bounds the temporaries to ~30 MB)
 
 
 @dataclass(frozen=True)
@@ -64,12 +63,21 @@ def resample_add(dst, src, dst_to_src):
     """dst += src sampled trilinearly at every dst voxel centre (zero outside src, fading to zero
     one voxel beyond its outer centres). dst, src: (nx, ny, nz, *channels) with equal channels.
     dst_to_src: 4x4 affine map from dst array index to src array index."""
+    _resample_many([(dst, src)], dst_to_src)
+
+
+def _resample_many(pairs, dst_to_src):
+    """resample_add for several (dst, src) pairs on the same two lattices: one set of weights."""
     m = np.asarray(dst_to_src, dtype=np.float64)
-    if dst.shape[3:] != src.shape[3:]:
-        raise ValueError(f"dst channels {dst.shape[3:]} and src channels {src.shape[3:]} differ")
+    for dst, src in pairs:
+        if not dst.flags.c_contiguous:
+            raise ValueError("dst must be a C-contiguous array (it is updated in place)")
+        if dst.shape[3:] != src.shape[3:]:
+            raise ValueError(f"dst channels {dst.shape[3:]} and src channels {src.shape[3:]} differ")
+    dst0, src0 = pairs[0]
     a, b = m[:3, :3], m[:3, 3]
-    ns = np.asarray(src.shape[:3])
-    nd = np.asarray(dst.shape[:3])
+    ns = np.asarray(src0.shape[:3])
+    nd = np.asarray(dst0.shape[:3])
     off = np.rint(b)
     if np.allclose(a, np.eye(3), atol=1e-9) and np.allclose(b, off, atol=1e-6):
         # Same lattice, integer offset: a copy (the finest member, always).
@@ -80,7 +88,8 @@ def resample_add(dst, src, dst_to_src):
             return
         ds = tuple(slice(int(l), int(h)) for l, h in zip(d_lo, d_hi))
         ss = tuple(slice(int(l + o), int(h + o)) for l, h, o in zip(d_lo, d_hi, off))
-        dst[ds] += src[ss]
+        for dst, src in pairs:
+            dst[ds] += src[ss]
         return
     # The dst box whose samples can be non-zero: the src box widened by one voxel, mapped back.
     inv = np.linalg.inv(m)
@@ -90,30 +99,41 @@ def resample_add(dst, src, dst_to_src):
     hi = np.minimum(np.ceil(q.max(axis=0)).astype(int), nd - 1)
     if np.any(hi < lo):
         return
-    pad = np.zeros(tuple(ns + 2) + src.shape[3:], dtype=np.float32)
-    pad[1:-1, 1:-1, 1:-1] = src
+    flats, outs = [], []
+    for dst, src in pairs:
+        chans = int(np.prod(src.shape[3:], dtype=np.int64))
+        pad = np.zeros(tuple(ns + 2) + (chans,), dtype=np.float32)
+        pad[1:-1, 1:-1, 1:-1] = src.reshape(tuple(ns) + (chans,))
+        flats.append(pad.reshape(-1, chans))
+        outs.append(dst.reshape(-1, chans))
+    sy, sz = int(ns[1] + 2), int(ns[2] + 2)
+    corner_off = [(dx * sy + dy) * sz + dz for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)]
+    ny_d, nz_d = int(nd[1]), int(nd[2])
     jy, jz = np.meshgrid(np.arange(lo[1], hi[1] + 1), np.arange(lo[2], hi[2] + 1), indexing="ij")
-    plane = np.stack([jy.ravel(), jz.ravel()], axis=1).astype(np.float64)
-    rows = max(1, _CHUNK // len(plane))
-    for x0 in range(lo[0], hi[0] + 1, rows):
-        xs = np.arange(x0, min(x0 + rows, hi[0] + 1), dtype=np.float64)
-        p = np.concatenate([np.repeat(xs, len(plane))[:, None], np.tile(plane, (len(xs), 1))], axis=1)
-        s = p @ a.T + b + 1.0                       # index into the padded source
-        ok = np.all((s >= 0.0) & (s <= ns + 1.0), axis=1)
-        i0 = np.clip(np.floor(s), 0, ns).astype(np.int64)
-        f = np.clip(s - i0, 0.0, 1.0)
-        acc = np.zeros((len(p),) + src.shape[3:], dtype=np.float64)
-        for dx in (0, 1):
-            wx = f[:, 0] if dx else 1.0 - f[:, 0]
-            for dy in (0, 1):
-                wy = f[:, 1] if dy else 1.0 - f[:, 1]
-                for dz in (0, 1):
-                    wz = f[:, 2] if dz else 1.0 - f[:, 2]
-                    w = wx * wy * wz * ok
-                    v = pad[i0[:, 0] + dx, i0[:, 1] + dy, i0[:, 2] + dz]
-                    acc += v * w.reshape((-1,) + (1,) * (v.ndim - 1))
-        block = acc.reshape((len(xs), hi[1] - lo[1] + 1, hi[2] - lo[2] + 1) + src.shape[3:])
-        dst[int(xs[0]):int(xs[-1]) + 1, lo[1]:hi[1] + 1, lo[2]:hi[2] + 1] += block.astype(np.float32)
+    jy, jz = jy.ravel(), jz.ravel()
+    plane = np.outer(jy, a[:, 1]) + np.outer(jz, a[:, 2]) + (b + 1.0)   # index into the padded src
+    plane_dst = jy * nz_d + jz
+    for x in range(lo[0], hi[0] + 1):       # one dst plane at a time: bounded temporaries
+        s = plane + x * a[:, 0]
+        ok = np.all((s > 0.0) & (s < ns + 1.0), axis=1)      # where some corner is non-zero
+        if not ok.any():
+            continue
+        s = s[ok]
+        i0 = np.minimum(np.floor(s).astype(np.int64), ns)
+        f = (s - i0).astype(np.float32)
+        g = 1.0 - f
+        base = (i0[:, 0] * sy + i0[:, 1]) * sz + i0[:, 2]
+        w = []
+        for wx in (g[:, 0], f[:, 0]):
+            for wy in (g[:, 1], f[:, 1]):
+                wxy = wx * wy
+                w += [(wxy * g[:, 2])[:, None], (wxy * f[:, 2])[:, None]]
+        where = x * ny_d * nz_d + plane_dst[ok]
+        for flat, out in zip(flats, outs):
+            acc = w[0] * flat[base + corner_off[0]]
+            for k in range(1, 8):
+                acc += w[k] * flat[base + corner_off[k]]
+            out[where] += acc
 
 
 def combine(jf, media):
@@ -128,6 +148,5 @@ def combine(jf, media):
         if rgb and e.ndim == 3:
             e = np.repeat(e[..., None], 3, axis=-1)
         j2m = np.linalg.inv(np.asarray(m, dtype=np.float64)) @ jf.array_to_world
-        resample_add(ext, e, j2m)
-        resample_add(emi, np.asarray(s, dtype=np.float32), j2m)
+        _resample_many([(ext, e), (emi, np.asarray(s, dtype=np.float32))], j2m)
     return ext, emi

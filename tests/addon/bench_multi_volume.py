@@ -25,11 +25,11 @@ from addon.blender import scene_setup  # noqa: E402
 
 
 def _frame(scene, move):
-    move()
-    dg = bpy.context.evaluated_depsgraph_get()
+    # The depsgraph handler rebuilds as soon as the move is evaluated: time the whole of it.
     tracemalloc.start()
     t = time.perf_counter()
-    scene_setup.refresh(scene, dg)
+    move()
+    scene_setup.refresh(scene, bpy.context.evaluated_depsgraph_get())
     dt = time.perf_counter() - t
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
@@ -68,6 +68,8 @@ def main():
     rows = case(tmp, "A alone", False, "JOINT")
     rows += case(tmp, "A + B separate", True, "SEPARATE")
     rows += case(tmp, "A + B joint", True, "JOINT")
+    for label, _, vox, *_ in rows[::3]:
+        print(f"{label}: {vox} voxels built per frame")
     print("\n| case | frame | voxels built | reading + resampling ms | core ms | upload ms | frame ms | peak MB |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for label, what, vox, tr, tc, tu, dt, peak in rows:
