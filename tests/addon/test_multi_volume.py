@@ -2,9 +2,10 @@
 small dense inside large thin; a volume far outside the view; remove() with several volumes.
 
 Renders against Cycles as tests/test_renders.py does (CPU, biased volume mode, step rate 0.25,
-linear EXR, 160x90, self-lit surfaces, no world). Each render test prints Eevee + rayvolume with
-the joint ray-volume (the default), with separate ray-volumes (overlap_method SEPARATE, what the
-add-on did before) and Eevee's own volumetrics. Materials are shared between tests where possible
+linear EXR, 128x72, self-lit surfaces, no world). Each render test prints Eevee + rayvolume with
+the add-on's defaults (joint ray-volume for overlapping volumes) and Eevee's own volumetrics; the
+interpenetrating pair also with separate ray-volumes (overlap_method SEPARATE, what the add-on did
+before issue 6). Materials are shared between tests where possible
 (software OpenGL compiles every new shader for tens of seconds).
 """
 import time
