@@ -1,6 +1,7 @@
 """Per-frame inputs: VDB frame sequences, cameras switched by markers, moving volumes."""
 import bpy
 import numpy as np
+from mathutils import Vector
 
 import scenes as S
 from addon.blender import volume_update
@@ -64,5 +65,8 @@ def test_moving_volume_keeps_hull_attached(addon_on, tmp_path):
     scene.frame_set(2)
     hull = bpy.data.objects["RV_hull_Fog"]
     assert hull.parent == fog
-    assert (hull.matrix_world.translation - fog.matrix_world.translation).length < 1e-6
+    # It moves with the volume; its origin sits at the centre of the box through the outer voxel
+    # centres (0 .. 1.1), as Eevee sorts blended objects by their origins (issue 6).
+    centre = fog.matrix_world @ Vector((0.55, 0.55, 0.55))
+    assert (hull.matrix_world.translation - centre).length < 1e-6
     assert not np.array_equal(a, _pixels())
