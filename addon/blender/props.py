@@ -39,6 +39,11 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
         description="Build the ray-volume on a coarser grid (voxels per axis x this): 0.5 builds 1/8 of the voxels")
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
+    # Joint by default: measured against Cycles it beats separate builds on every overlap scene
+    # (README, "Volumes in volumes").
+    overlap_method: EnumProperty(name="Overlapping Volumes", default="JOINT", items=[
+        ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
+        ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other")])
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
     cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
     # Last build, shown in the panel (seconds).
