@@ -7,21 +7,10 @@ transparency t_p. Shader to RGB exists in Eevee only, which is the only engine t
 output (the wrapped material's Eevee output; Cycles keeps the original).
 """
 from . import node_groups
-from .node_wiring import Wiring
 
 
 def build(group, sampler, volume_object):
-    iface = group.interface
-    iface.new_socket("Shader", in_out="INPUT", socket_type="NodeSocketShader")
-    s = iface.new_socket("Surface Transmittance", in_out="INPUT", socket_type="NodeSocketFloat")
-    s.default_value, s.min_value, s.max_value = 0.0, 0.0, 1.0
-    iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
-    w = Wiring(group)
-    gin = w.node("NodeGroupInput")
-    gout = w.node("NodeGroupOutput")
-    samp = w.node("ShaderNodeGroup", name="RV_sampler")
-    samp.node_tree = sampler
-    w.feed(samp.inputs["Index"], node_groups._index_from_object_space(w, volume_object))
+    w, gin, gout, samp = node_groups.composite_frame(group, sampler, volume_object)
     C, t_rgb = samp.outputs["Color"], samp.outputs[node_groups.RGB_OUTPUT]
     tp = gin.outputs["Surface Transmittance"]
     own = w.node("ShaderNodeShaderToRGB")

@@ -179,7 +179,10 @@ def set_constants(sampler, composite, layout, object_to_array):
 
 
 # -- composite -------------------------------------------------------------------------------------
-def _build_composite(group, sampler, volume_object):
+def composite_frame(group, sampler, volume_object):
+    """The part every composite group shares: the interface (shader and surface transmittance in,
+    shader out) and the sampler fed with the shading point's array index.
+    -> (wiring, group input, group output, sampler node)."""
     iface = group.interface
     iface.new_socket("Shader", in_out="INPUT", socket_type="NodeSocketShader")
     s = iface.new_socket("Surface Transmittance", in_out="INPUT", socket_type="NodeSocketFloat")
@@ -191,6 +194,11 @@ def _build_composite(group, sampler, volume_object):
     samp = w.node("ShaderNodeGroup", name="RV_sampler")
     samp.node_tree = sampler
     w.feed(samp.inputs["Index"], _index_from_object_space(w, volume_object))
+    return w, gin, gout, samp
+
+
+def _build_composite(group, sampler, volume_object):
+    w, gin, gout, samp = composite_frame(group, sampler, volume_object)
     C, t = samp.outputs["Color"], samp.outputs["Transmittance"]
     # The surface's own shading is also scaled by the dominant light's volume shadow: shadows.py
     # links its factor into this node's second input (1 when nothing is linked).

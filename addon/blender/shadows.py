@@ -147,21 +147,8 @@ def write(obj, obj_matrix_world, a2w=None):
         image.pixels.foreach_set(pixels.ravel())
         image.update()
         _written[obj.name] = key
-    vals = {"nx": layout.nx, "ny": layout.ny, "nz": layout.nz, "cols": layout.cols,
-            "width": layout.width, "height": layout.height}
-    for c, v in vals.items():
-        s = sampler.nodes["RV_" + c].outputs[0]
-        if s.default_value != float(v):
-            s.default_value = float(v)
     o2a = np.linalg.inv(np.linalg.inv(camera_math.as_matrix(obj_matrix_world)) @ a2w)
-    for r in range(3):
-        row = tuple(float(x) for x in o2a[r][:3])
-        sock = nodes[f"RV_row{r}"].inputs[1]
-        if tuple(sock.default_value) != row:
-            sock.default_value = row
-        off = nodes[f"RV_off{r}"].outputs[0]
-        if off.default_value != float(o2a[r][3]):
-            off.default_value = float(o2a[r][3])
+    node_groups.set_constants(sampler, group, layout, o2a)
     d = np.linalg.solve(a2w[:3, :3], -np.asarray(light.direction, np.float64))
     d = d / np.linalg.norm(d)
     d = np.where(np.abs(d) < 1e-7, np.where(d < 0, -1e-7, 1e-7), d)    # no division by zero
