@@ -36,6 +36,7 @@ def main():
     cam.keyframe_insert("location", frame=2)
     scene = bpy.context.scene
     scene.rayvolume.use_culling = False
+    scene.rayvolume.interpolation = "LINEAR"   # the floor compares with the core's linear build
     scene.frame_set(1)
     bpy.ops.rayvolume.setup()
     s = scene.rayvolume
