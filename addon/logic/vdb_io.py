@@ -222,6 +222,19 @@ def _read_transform(r):
     return m
 
 
+def _lz4_length(src, i, length):
+    """A length field of 15 continues in the following bytes, each adding up to 255.
+    -> (length, next index)."""
+    if length == 15:
+        while True:
+            b = src[i]
+            i += 1
+            length += b
+            if b != 255:
+                break
+    return length, i
+
+
 def _lz4_block(src, size):
     """Decode one LZ4 block (the codec OpenVDB asks blosc for)."""
     dst = bytearray()
@@ -229,28 +242,14 @@ def _lz4_block(src, size):
     while i < n:
         token = src[i]
         i += 1
-        lit = token >> 4
-        if lit == 15:
-            while True:
-                b = src[i]
-                i += 1
-                lit += b
-                if b != 255:
-                    break
+        lit, i = _lz4_length(src, i, token >> 4)
         dst += src[i:i + lit]
         i += lit
         if i >= n:
             break
         off = src[i] | (src[i + 1] << 8)
         i += 2
-        ml = token & 15
-        if ml == 15:
-            while True:
-                b = src[i]
-                i += 1
-                ml += b
-                if b != 255:
-                    break
+        ml, i = _lz4_length(src, i, token & 15)
         ml += 4
         start = len(dst) - off
         if off <= 0 or start < 0:
