@@ -55,3 +55,20 @@ def addon_on(empty_blend):
 def pytest_configure(config):
     # Blender 5 warns that Material.use_nodes goes away in 6.0; 4.2 still needs it set.
     config.addinivalue_line("filterwarnings", "ignore:'Material.use_nodes':DeprecationWarning")
+
+
+_exit_status = [0]
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status[0] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    # The bpy 4.x wheels segfault while Python shuts down after Eevee has rendered (exit status 139
+    # once every test has passed and the summary is printed): leave before that teardown.
+    if bpy.app.version < (5, 0, 0):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status[0])

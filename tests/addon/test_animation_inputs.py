@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 import scenes as S
-from addon.blender import volume_update
+from addon.blender import grids_read, volume_update
 
 
 def _pixels():
@@ -67,6 +67,8 @@ def test_moving_volume_keeps_hull_attached(addon_on, tmp_path):
     assert hull.parent == fog
     # It moves with the volume; its origin sits at the centre of the box through the outer voxel
     # centres (0 .. 1.1), as Eevee sorts blended objects by their origins (issue 6).
-    centre = fog.matrix_world @ Vector((0.55, 0.55, 0.55))
+    # (Blender 4.x renders voxel centres half a voxel further along each axis: grids_read follows it)
+    half = grids_read.RENDER_INDEX_OFFSET * 0.1
+    centre = fog.matrix_world @ Vector((0.55 + half, 0.55 + half, 0.55 + half))
     assert (hull.matrix_world.translation - centre).length < 1e-6
     assert not np.array_equal(a, _pixels())

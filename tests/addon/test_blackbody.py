@@ -18,6 +18,8 @@ BAND, VOXEL = 8, 0.1
 
 def _material():
     m = bpy.data.materials.new("Fire")
+    if not m.use_nodes:  # always on in Blender 5, needed on 4.2
+        m.use_nodes = True
     nt = m.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -69,4 +71,6 @@ def test_blackbody_colour_matches_cycles(addon_on, tmp_path):
               f"(luminance ratio {float(ours @ blackbody.LUMINANCE / (px @ blackbody.LUMINANCE)):.3f})")
     for t, px, ours in rows:
         assert abs(float(ours @ blackbody.LUMINANCE / (px @ blackbody.LUMINANCE)) - 1.0) < 0.05, t
-    assert worst < 0.003
+    # Cycles 4.x draws these bands 1.5-2.2% brighter than Cycles 5.0 at the same colour (measured
+    # on 4.2.23: every channel of every band by the same factor); 5.0 is the reference here.
+    assert worst < (0.003 if bpy.app.version >= (5, 0, 0) else 0.025)

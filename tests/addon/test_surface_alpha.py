@@ -7,6 +7,8 @@ from addon.blender import names
 
 def _material(name, build):
     m = bpy.data.materials.new(name)
+    if not m.use_nodes:  # always on in Blender 5, needed on 4.2
+        m.use_nodes = True
     nt = m.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
