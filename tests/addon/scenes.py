@@ -78,15 +78,20 @@ def volume_object(path, name="Fog", material=None, location=(0, 0, 0)):
     return ob
 
 
-def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=1.0,
-                 attribute="density", absorption_color=(0.0, 0.0, 0.0)):
-    """Volume Absorption (black) + Emission, both scaled by the density grid: emission-absorption."""
+def new_material(name):
+    """A material whose node tree holds only its Material Output. -> (material, tree, output)."""
     m = bpy.data.materials.new(name)
     if not m.use_nodes:  # deprecated in 5.x (always on), needed on 4.2
         m.use_nodes = True
     nt = m.node_tree
     nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    return m, nt, nt.nodes.new("ShaderNodeOutputMaterial")
+
+
+def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=1.0,
+                 attribute="density", absorption_color=(0.0, 0.0, 0.0)):
+    """Volume Absorption (black) + Emission, both scaled by the density grid: emission-absorption."""
+    m, nt, out = new_material(name)
     attr = nt.nodes.new("ShaderNodeAttribute")
     attr.attribute_name = attribute
     attr.attribute_type = "GEOMETRY"
@@ -113,12 +118,7 @@ def fog_material(name="FogMat", density=1.0, emission=(0.6, 0.5, 0.4), strength=
 
 def emissive_material(name, color, alpha=1.0):
     """Self-lit surface (no lights needed, so Eevee and Cycles shade it identically)."""
-    m = bpy.data.materials.new(name)
-    if not m.use_nodes:  # deprecated in 5.x (always on), needed on 4.2
-        m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = new_material(name)
     em = nt.nodes.new("ShaderNodeEmission")
     em.inputs["Color"].default_value = (*color, 1)
     if alpha >= 1.0:

@@ -17,12 +17,7 @@ BAND, VOXEL = 8, 0.1
 
 
 def _material():
-    m = bpy.data.materials.new("Fire")
-    if not m.use_nodes:  # always on in Blender 5, needed on 4.2
-        m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = S.new_material("Fire")
     pv = nt.nodes.new("ShaderNodeVolumePrincipled")
     pv.inputs["Color"].default_value = (0, 0, 0, 1)
     pv.inputs["Density"].default_value = 0.05

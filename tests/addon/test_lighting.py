@@ -21,12 +21,7 @@ def cloud_material(name="Cloud", density=2.0, anisotropy=0.3, color=(0.8, 0.8, 0
 
     The grid comes in through an Attribute node: with bpy 5.0.1 Cycles rendered nothing from a
     Principled Volume whose grid was named only in its Density Attribute field (checked)."""
-    m = bpy.data.materials.new(name)
-    if not m.use_nodes:
-        m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = S.new_material(name)
     pv = nt.nodes.new("ShaderNodeVolumePrincipled")
     pv.inputs["Color"].default_value = (*color, 1)
     pv.inputs["Density Attribute"].default_value = ""
@@ -43,12 +38,7 @@ def cloud_material(name="Cloud", density=2.0, anisotropy=0.3, color=(0.8, 0.8, 0
 
 
 def diffuse_material(name, color):
-    m = bpy.data.materials.new(name)
-    if not m.use_nodes:
-        m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = S.new_material(name)
     d = nt.nodes.new("ShaderNodeBsdfDiffuse")
     d.inputs["Color"].default_value = (*color, 1)
     nt.links.new(d.outputs[0], out.inputs["Surface"])

@@ -104,11 +104,7 @@ def test_material_read_from_bpy_tree(addon_on):
 
 
 def test_principled_volume_from_bpy_tree(addon_on):
-    m = bpy.data.materials.new("P")
-    m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = S.new_material("P")
     pv = nt.nodes.new("ShaderNodeVolumePrincipled")
     pv.inputs["Color"].default_value = (0, 0, 0, 1)
     pv.inputs["Density"].default_value = 5.0

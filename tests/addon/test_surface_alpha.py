@@ -6,12 +6,7 @@ from addon.blender import names
 
 
 def _material(name, build):
-    m = bpy.data.materials.new(name)
-    if not m.use_nodes:  # always on in Blender 5, needed on 4.2
-        m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    m, nt, out = S.new_material(name)
     nt.links.new(build(nt), out.inputs["Surface"])
     m.surface_render_method = "BLENDED"
     return m
