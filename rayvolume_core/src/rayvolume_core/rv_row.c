@@ -255,3 +255,300 @@ void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long z
     }
     if (cnt) row_chunk(j, c, n, dy, dz, cnt);
 }
+
+
+/* ---- Cubic, shell order: the same stages with the 4x4 Catmull-Rom block of the shell lattice
+ * around the crossing point, for the voxels whose block lies whole in their octant and in the
+ * padded box (the others, near the planes through the eye and the box boundary, are returned to
+ * the caller for the general path, which unfolds the block across octant edges).  Cubic's block
+ * leans one point outward of the voxel, so the slab order of the linear kernel does not apply. */
+
+/* Crossing point relative to the voxel (u0, u1 as in row_chunk) and the voxel's distance. */
+static inline void crossing(const rv_job *j, const rv_row_ctx *c, long n, double y, double z, double *u0r,
+                            double *u1r, double *rvp, double *rpp)
+{
+    const double *g = j->g;
+    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
+    const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
+    const double dm = (double)(n - 1), dn = (double)n;
+    double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : (f1 < 0.0 ? -1.0 : 1.0));
+    double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : (f2 < 0.0 ? -1.0 : 1.0));
+    double w1 = y - f1, w2 = z - f2;
+    double rv = rv_len_g(g, w0c, w1, w2);
+    double sf = s0 * f0 + s1 * f1 + s2 * f2;
+    double lam = (dm - sf) / (dn - sf);
+    double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
+    u0 = u0 > 0.0 ? u0 : 0.0;
+    u1 = u1 > 0.0 ? u1 : 0.0;
+    double su = u0 + u1;
+    double sc = su > dm ? dm / su : 1.0;
+    *u0r = u0 * sc - adx;
+    *u1r = u1 * sc - fabs(y);
+    *rvp = rv;
+    *rpp = rv - rv / (dn - sf);
+}
+
+/* Gather stencil point set (idx, dist) for cnt voxels and shift it to the crossing point's distance:
+ * out[ch][i], ch 0-3 the shifted (C, t), 4-7 the medium. */
+static inline __attribute__((always_inline)) void gather_shift(const rv_job *j, const int32_t *idx,
+                                                              const float *valid, const float *delta, int cnt,
+                                                              float out[8][RV_ROW])
+{
+    const float *cf = (const float *)j->cells;
+    int i = 0;
+    for (; i + 8 <= cnt; i += 8) {
+        const float *src[8];
+        float *dst[8];
+        for (int p = 0; p < 8; p++) src[p] = cf + idx[i + p];
+        for (int ch = 0; ch < 8; ch++) dst[ch] = &out[ch][i];
+        rv_transpose8(src, dst);
+    }
+    for (; i < cnt; i++) {
+        const float *q = cf + idx[i];
+        for (int ch = 0; ch < 8; ch++) out[ch][i] = q[ch];
+    }
+    int big = 0;
+    for (i = 0; i < cnt; i++) {
+        /* selects, not products: a point outside the box read cell 0, which holds anything */
+        int ok = valid[i] > 0.0f;
+        for (int ch = 0; ch < 8; ch++) out[ch][i] = ok ? out[ch][i] : (ch == 3 ? 1.0f : 0.0f);
+        big |= fabsf(out[4][i] * delta[i]) >= 0.25f;
+    }
+    for (i = 0; i < cnt; i++) {
+        float t = out[3][i], phi = out[4][i], d = delta[i];
+        float e, gg;
+        if (big) {
+            expm1_div(phi * d, &e, &gg);
+        } else {
+            /* thin media, the common case: the series alone */
+            float x = phi * d;
+            e = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
+                x * (1.0f / 5040))))));
+            gg = 1.0f + x * e;
+        }
+        float k2 = t * d * e;
+        float ts = t * gg;
+        float a0 = out[0][i] - k2 * out[5][i], a1 = out[1][i] - k2 * out[6][i], a2 = out[2][i] - k2 * out[7][i];
+        out[0][i] = a0 > 0.0f ? (a0 < FLT_MAX ? a0 : FLT_MAX) : 0.0f;
+        out[1][i] = a1 > 0.0f ? (a1 < FLT_MAX ? a1 : FLT_MAX) : 0.0f;
+        out[2][i] = a2 > 0.0f ? (a2 < FLT_MAX ? a2 : FLT_MAX) : 0.0f;
+        out[3][i] = ts > 1.0f ? 1.0f : ts;
+    }
+}
+
+RV_CLONES
+static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
+                        long *fb_dy, long *fb_dz)
+{
+    const double *g = j->g;
+    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
+    const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
+    const int32_t px = j->px, py = j->py, pz = j->pz;
+    const int32_t xo = (int32_t)(c->e0[0] + c->dx) + 1;
+    const int32_t is0 = (int32_t)c->s0;
+    const double w0c = (double)c->dx - f0;
+    double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW], w1[RV_ROW], w2[RV_ROW];
+    int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], yo[RV_ROW], zo[RV_ROW], is1[RV_ROW], is2[RV_ROW], ady[RV_ROW], adz[RV_ROW], nocub[RV_ROW];
+    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW];
+    for (int i = 0; i < cnt; i++) {
+        double y = (double)dy[i], z = (double)dz[i];
+        crossing(j, c, n, y, z, &u0[i], &u1[i], &rv[i], &rp[i]);
+        is1[i] = y > 0 ? 1 : (y < 0 ? -1 : (int32_t)sy0);
+        is2[i] = z > 0 ? 1 : (z < 0 ? -1 : (int32_t)sz0);
+        /* clamped: beyond a few voxels only the sign of a coordinate matters */
+        ady[i] = (int32_t)(labs(dy[i]) < 1024 ? labs(dy[i]) : 1024);
+        adz[i] = (int32_t)(labs(dz[i]) < 1024 ? labs(dz[i]) : 1024);
+        w1[i] = y - f1;
+        w2[i] = z - f2;
+        nocub[i] = 0;
+    }
+    for (int i = 0; i < cnt; i++) {
+        double fa = floor(u0[i]), fb = floor(u1[i]);
+        A[i] = (int32_t)fa;
+        B[i] = (int32_t)fb;
+        float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
+        float w4[4];
+        rv_cubic_weights(al, w4);
+        for (int q = 0; q < 4; q++) wa[q][i] = w4[q];
+        rv_cubic_weights(be, w4);
+        for (int q = 0; q < 4; q++) wb[q][i] = w4[q];
+        int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
+        yo[i] = y;
+        zo[i] = z;
+        own[i] = ((xo * py + y) * pz + z) * 8;
+        dstep[i] = j->clipped ? clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
+        j->rad[own[i] / 8] = (float)(rv[i] - j->rad0);
+    }
+    /* on the octant's edge (A + B >= m, relative: >= |dz| - 1) the linear stencil is a single point
+     * and cubic is off: those voxels are computed anyway (harmlessly: only the own cell's C and t
+     * are written) and redone by the caller's general path */
+    long nfb = 0;
+    for (int i = 0; i < cnt; i++) {
+        if ((long)A[i] + B[i] >= labs(dz[i]) - 1) {
+            fb_dy[nfb] = dy[i];
+            fb_dz[nfb++] = dz[i];
+        }
+    }
+
+    /* one stencil point of every voxel: its cell index and its shift */
+    int32_t idx[RV_ROW];
+    float delta[RV_ROW], valid[RV_ROW];
+    double dq[RV_ROW];
+    const int32_t adx = (int32_t)(labs(c->dx) < 1024 ? labs(c->dx) : 1024);
+    const int clipped = j->clipped;
+    const float corr = j->correct ? 1.0f : 0.0f;
+    const double cs = j->clip_start, ce = j->clip_end;
+    /* (separate loops with and without clipping: the common one vectorizes) */
+#define RV_POINT(RA, RB)                                                                                      \
+    for (int i = 0; i < cnt; i++) {                                                                           \
+        /* octant coordinates (a, b, cc); a point with one negative coordinate is unfolded onto the   \
+         * octant across that edge (unfold() in rv_persp.c), where none exists cubic falls back to   \
+         * linear.  Arithmetic, not selects: at most one of na, nb, nc is set where the point is used. \
+         * Offsets stay relative to the voxel (the eye may be 1e11 voxels away: see adx). */          \
+        int32_t ra = (RA), rb = (RB), rc = -1 - ra - rb;                                                      \
+        int32_t a = adx + ra, b = ady[i] + rb, cc = adz[i] + rc;                                              \
+        int32_t na = a < 0, nb = b < 0, nc = cc < 0;                                                          \
+        int32_t a2 = a - 2 * na * a + nb * b + nc * cc;                                                       \
+        int32_t b2 = b + na * a - 2 * nb * b + nc * cc;                                                       \
+        int32_t c2 = cc + na * a + nb * b - 2 * nc * cc;                                                      \
+        int32_t fail = (na + nb + nc > 1) | (a2 < 0) | (b2 < 0) | (c2 < 0);                                   \
+        nocub[i] |= fail;                                                                                     \
+        int32_t ox = is0 * (ra + nb * b + nc * cc), oy = is1[i] * (rb + na * a + nc * cc);                    \
+        int32_t oz = is2[i] * (rc + na * a + nb * b);                                                         \
+        int32_t x = xo + ox, y = yo[i] + oy, z = zo[i] + oz;                                                  \
+        int in = !fail & (x >= 0) & (x < px) & (y >= 0) & (y < py) & (z >= 0) & (z < pz);                     \
+        valid[i] = in ? 1.0f : 0.0f;                                                                          \
+        idx[i] = in ? ((x * py + y) * pz + z) * 8 : 0;                                                        \
+        dq[i] = rv_len_g(g, w0c + (double)ox, w1[i] + (double)oy, w2[i] + (double)oz);                        \
+    }                                                                                                         \
+    if (!clipped)                                                                                             \
+        for (int i = 0; i < cnt; i++) delta[i] = corr * (float)(dq[i] - rp[i]);                               \
+    else                                                                                                      \
+        for (int i = 0; i < cnt; i++)                                                                         \
+            delta[i] = corr * (dq[i] >= rp[i] ? clip_len(rp[i], dq[i], cs, ce) : -clip_len(dq[i], rp[i], cs, ce));
+
+    /* The linear triangle is part of the 4x4 block: its central 2x2 holds (A, B), (A+1, B),
+     * (A, B+1), (A+1, B+1), and the triangle's "up" half takes the first three, the "down" half
+     * the last three.  The central points go first: they give the linear value (blend and the
+     * medium at the crossing point) and the limiter's range, against which the block is summed. */
+    float cen[4][8][RV_ROW], lin[8][RV_ROW], lo[4][RV_ROW], hi[4][RV_ROW], wt[3][RV_ROW], v[8][RV_ROW];
+    float dnf[RV_ROW];
+    for (int i = 0; i < cnt; i++) {
+        float al = (float)(u0[i] - floor(u0[i])), be = (float)(u1[i] - floor(u1[i]));
+        float fd = al + be > 1.0f ? 1.0f : 0.0f;
+        dnf[i] = fd;
+        wt[1][i] = al + fd * (1.0f - be - al);
+        wt[2][i] = be + fd * (1.0f - al - be);
+    }
+    for (int q = 0; q < 4; q++) {
+        int ia = 1 + (q & 1), ib = 1 + (q >> 1);
+        RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
+        gather_shift(j, idx, valid, delta, cnt, cen[q]);
+    }
+    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly */
+    for (int ch = 0; ch < 8; ch++)
+        for (int i = 0; i < cnt; i++) {
+            float v0 = dnf[i] > 0.0f ? cen[3][ch][i] : cen[0][ch][i];
+            float x = v0 + wt[1][i] * (cen[1][ch][i] - v0) + wt[2][i] * (cen[2][ch][i] - v0);
+            lin[ch][i] = x > 0.0f ? x : 0.0f;
+        }
+    for (int ch = 0; ch < 4; ch++)
+        for (int i = 0; i < cnt; i++) {
+            float v0 = dnf[i] > 0.0f ? cen[3][ch][i] : cen[0][ch][i];
+            float a = cen[1][ch][i], b = cen[2][ch][i];
+            float l = a < b ? a : b, h = a > b ? a : b;
+            lo[ch][i] = v0 < l ? v0 : l;
+            hi[ch][i] = v0 > h ? v0 : h;
+        }
+
+    /* the block, relative to the linear value: values close together lose less to rounding */
+    float cub[4][RV_ROW];
+    memset(cub, 0, sizeof cub);
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            float (*pv)[RV_ROW];
+            if (ia >= 1 && ia <= 2 && ib >= 1 && ib <= 2) {
+                pv = cen[(ia - 1) + 2 * (ib - 1)];
+            } else {
+                RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
+                gather_shift(j, idx, valid, delta, cnt, v);
+                pv = v;
+            }
+            for (int ch = 0; ch < 4; ch++)
+                for (int i = 0; i < cnt; i++) cub[ch][i] += wa[ia][i] * wb[ib][i] * (pv[ch][i] - lin[ch][i]);
+        }
+#undef RV_POINT
+    /* limiter (rv_limit, branch-free): one blend factor from linear to cubic for all channels */
+    for (int i = 0; i < cnt; i++) {
+        float th = 1.0f;
+        for (int ch = 0; ch < 4; ch++) {
+            float d = cub[ch][i], cv = lin[ch][i] + d;
+            float ds = d != 0.0f ? d : 1.0f;
+            float up = (hi[ch][i] - lin[ch][i]) / ds, dw = (lo[ch][i] - lin[ch][i]) / ds;
+            float a = d > 0.0f && cv > hi[ch][i] ? up : (d < 0.0f && cv < lo[ch][i] ? dw : 1.0f);
+            th = a < th ? a : th;
+        }
+        th = th > 0.0f ? th : 0.0f;
+        for (int ch = 0; ch < 4; ch++) {
+            float x = lin[ch][i] + th * cub[ch][i];
+            x = x < lo[ch][i] ? lo[ch][i] : (x > hi[ch][i] ? hi[ch][i] : x);
+            lin[ch][i] = nocub[i] ? lin[ch][i] : x;
+        }
+    }
+    /* the step from the crossing point to the voxel through the trapezoid medium */
+    const float *cf = (const float *)j->cells;
+    float *cw = (float *)j->cells;
+    float ov[4][RV_ROW], res[4][RV_ROW];
+    for (int i = 0; i < cnt; i++) {
+        const float *q = cf + own[i];
+        for (int ch = 0; ch < 4; ch++) ov[ch][i] = q[4 + ch];
+    }
+    for (int i = 0; i < cnt; i++) {
+        float d = dstep[i];
+        float phi = 0.5f * (lin[4][i] + ov[0][i]);
+        float y = phi * d;
+        float f = 1.0f - y * (0.5f - y * (1.0f / 6 - y * (1.0f / 24 - y * (1.0f / 120 - y * (1.0f / 720 -
+                  y * (1.0f / 5040))))));
+        float et_big = rv_exp_v(-y);
+        int small = y < 0.25f;
+        float phs = small ? 1.0f : phi;
+        float et = small ? 1.0f - y * f : et_big;
+        float gl = small ? d * f : (1.0f - et_big) / phs;
+        float tw = lin[3][i] * gl;
+        float r0 = lin[0][i] + tw * 0.5f * (lin[5][i] + ov[1][i]);
+        float r1 = lin[1][i] + tw * 0.5f * (lin[6][i] + ov[2][i]);
+        float r2 = lin[2][i] + tw * 0.5f * (lin[7][i] + ov[3][i]);
+        res[0][i] = r0 < FLT_MAX ? r0 : FLT_MAX;
+        res[1][i] = r1 < FLT_MAX ? r1 : FLT_MAX;
+        res[2][i] = r2 < FLT_MAX ? r2 : FLT_MAX;
+        res[3][i] = lin[3][i] * et;
+    }
+    for (int i = 0; i < cnt; i++) {
+        float *o = cw + own[i];
+        for (int ch = 0; ch < 4; ch++) o[ch] = res[ch][i];
+    }
+    return nfb;
+}
+
+long rv_row_run_cubic(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long zlo, long zhi, long *fb_dy,
+                      long *fb_dz)
+{
+    long dy[RV_ROW], dz[RV_ROW], nfb = 0;
+    int cnt = 0;
+    long rem = n - labs(c->dx);
+    for (long y = y0; y <= y1; y++) {
+        long rz = rem - labs(y);
+        if (rz <= zhi && rz >= zlo) {
+            dy[cnt] = y;
+            dz[cnt++] = rz;
+            if (cnt == RV_ROW) { nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb); cnt = 0; }
+        }
+        if (rz > 0 && -rz >= zlo && -rz <= zhi) {
+            dy[cnt] = y;
+            dz[cnt++] = -rz;
+            if (cnt == RV_ROW) { nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb); cnt = 0; }
+        }
+    }
+    if (cnt) nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb);
+    return nfb;
+}

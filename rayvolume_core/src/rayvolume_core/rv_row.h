@@ -23,4 +23,9 @@ static inline int rv_row_fits(const rv_job *j)
 /* Update the voxels of shell n (> 3) in row dx with y offsets [y0, y1] and z offsets in [zlo, zhi]. */
 void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long zlo, long zhi);
 
+/* Cubic, shell order: updates the voxels of the row whose 4x4 block lies in their octant and in the
+ * padded box, writes their distances, and returns the others in fb_dy / fb_dz (room for 2 (y1 - y0 + 1)). */
+long rv_row_run_cubic(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long zlo, long zhi, long *fb_dy,
+                      long *fb_dz);
+
 #endif
