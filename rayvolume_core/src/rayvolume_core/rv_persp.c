@@ -10,6 +10,7 @@
 #include "rv_common.h"
 #include "rv_row.h"
 #include "rv_slab.h"
+#include "rv_subrow.h"
 
 typedef struct {
     long e0[3];
@@ -576,6 +577,11 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     rv_batch batch, *bt = &batch;
     bt->cnt = 0;
     bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
+    long wbmax = 0;
+    for (int fi = 0; fi < 8; fi++) wbmax = sa->face[fi].wb > wbmax ? sa->face[fi].wb : wbmax;
+    /* the row kernel indexes cells and face arrays with 32-bit offsets */
+    long *fb = rv_row_fits(j) && (double)sa->face[0].wa * wbmax * 8.0 * 8.0 < 2147483647.0
+                   ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
     for (long m = g->nmin; m <= g->nmax; m++) {
         long M = 3 * m, row = 0, rows_total = 0;
         int par = (int)(m & 1);
@@ -600,6 +606,31 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
                 rv_cell *row_cells = &fc->buf[par][(a - fc->lo[0]) * fc->wb];
                 float *row_rad = &fc->rad[par][(a - fc->lo[0]) * fc->wb];
+                if (fb && m > RV_EXACT_SUBSHELLS && b0 <= b1) {
+                    /* the row kernel, then the general path for the points it hands back */
+                    rv_subrow_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]},
+                                        {fs[0], fs[1], fs[2]}, m, a,
+                                        {fc->lo[0], fc->lo[1], fc->lo[2]}, {fc->hi[0], fc->hi[1], fc->hi[2]},
+                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1]};
+                    long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
+                    for (long q = 0; q < nfb; q++) {
+                        long b = fb[q], c = M - a - b;
+                        long outv = -1;
+                        if (!(a % 3 || b % 3 || c % 3) &&
+                            !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
+                            long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3,
+                                 z = g->e0[2] + fs[2] * c / 3;
+                            if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
+                                outv = ((long)x * j->ny + y) * j->nz + z;
+                        }
+                        batch_add_sub(j, g, sa, m, fs, a, b, c, &row_cells[b - fc->lo[1]], &row_rad[b - fc->lo[1]],
+                                      outv, bt);
+                        if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                    }
+                    rv_batch_run(j, bt);
+                    bt->cnt = 0;
+                    continue;
+                }
                 for (long b = b0; b <= b1; b++) {
                     long c = M - a - b;
                     rv_cell *out = &row_cells[b - fc->lo[1]];
@@ -632,6 +663,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         }
         rv_barrier_wait(bar);
     }
+    free(fb);
 }
 
 int rv_persp_subgrid(rv_job *j)

@@ -28,31 +28,6 @@ typedef struct {
     float wt1[RV_ROW], wt2[RV_ROW], dstep[RV_ROW], delta[3][RV_ROW];
 } rv_row_geo;
 
-static inline double rv_len_g(const double *g, double w0, double w1, double w2)
-{
-    double q = w0 * (g[0] * w0 + 2.0 * g[1] * w1 + 2.0 * g[2] * w2) + w1 * (g[4] * w1 + 2.0 * g[5] * w2) +
-               w2 * g[8] * w2;
-    return sqrt(q > 0.0 ? q : 0.0);
-}
-
-static inline float clip_len(double a, double b, double cs, double ce)
-{
-    double lo = a > cs ? a : cs, hi = b < ce ? b : ce;
-    return hi > lo ? (float)(hi - lo) : 0.0f;
-}
-
-/* (e^x - 1) / x and e^x, accurate to float rounding for any x <= 80. */
-static inline void expm1_div(float x, float *e, float *g)
-{
-    float ge = rv_exp_v(x > 80.0f ? 80.0f : x);
-    float xs = x == 0.0f ? 1.0f : x;
-    float es = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
-               x * (1.0f / 5040))))));
-    int small = fabsf(x) < 0.25f;
-    *e = small ? es : (ge - 1.0f) / xs;
-    *g = small ? 1.0f + x * es : ge;
-}
-
 RV_CLONES
 static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
 {
@@ -118,7 +93,7 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
         G.own[i] = ((xo * py + y) * pz + z) * 8;
         G.py_[i] = y;
         G.pz_[i] = z;
-        G.dstep[i] = j->clipped ? clip_len(G.rp[i], G.rv[i], j->clip_start, j->clip_end)
+        G.dstep[i] = j->clipped ? rv_clip_len(G.rp[i], G.rv[i], j->clip_start, j->clip_end)
                                 : (float)(G.rv[i] - G.rp[i]);
     }
     for (int k = 0; k < 3; k++)
@@ -136,8 +111,8 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
     for (int k = 0; k < 3; k++)
         for (int i = 0; i < cnt; i++) {
             double rq = dist[k][i], rp = G.rp[i];
-            float d = j->clipped ? (rq >= rp ? clip_len(rp, rq, j->clip_start, j->clip_end)
-                                             : -clip_len(rq, rp, j->clip_start, j->clip_end))
+            float d = j->clipped ? (rq >= rp ? rv_clip_len(rp, rq, j->clip_start, j->clip_end)
+                                             : -rv_clip_len(rq, rp, j->clip_start, j->clip_end))
                                  : (float)(rq - rp);
             G.delta[k][i] = j->correct ? d : 0.0f;
         }
@@ -175,7 +150,7 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
             float c0 = ok ? sv[k][0][i] : 0.0f, c1 = ok ? sv[k][1][i] : 0.0f, c2 = ok ? sv[k][2][i] : 0.0f;
             float d = G.delta[k][i];
             float e, gg;
-            expm1_div(phi * d, &e, &gg);
+            rv_expm1_div(phi * d, &e, &gg);
             float k2 = t * d * e;
             float ts = t * gg;
             float a0 = c0 - k2 * p0, a1 = c1 - k2 * p1, a2 = c2 - k2 * p2;
@@ -288,54 +263,6 @@ static inline void crossing(const rv_job *j, const rv_row_ctx *c, long n, double
     *rpp = rv - rv / (dn - sf);
 }
 
-/* Gather stencil point set (idx, dist) for cnt voxels and shift it to the crossing point's distance:
- * out[ch][i], ch 0-3 the shifted (C, t), 4-7 the medium. */
-static inline __attribute__((always_inline)) void gather_shift(const rv_job *j, const int32_t *idx,
-                                                              const float *valid, const float *delta, int cnt,
-                                                              float out[8][RV_ROW])
-{
-    const float *cf = (const float *)j->cells;
-    int i = 0;
-    for (; i + 8 <= cnt; i += 8) {
-        const float *src[8];
-        float *dst[8];
-        for (int p = 0; p < 8; p++) src[p] = cf + idx[i + p];
-        for (int ch = 0; ch < 8; ch++) dst[ch] = &out[ch][i];
-        rv_transpose8(src, dst);
-    }
-    for (; i < cnt; i++) {
-        const float *q = cf + idx[i];
-        for (int ch = 0; ch < 8; ch++) out[ch][i] = q[ch];
-    }
-    int big = 0;
-    for (i = 0; i < cnt; i++) {
-        /* selects, not products: a point outside the box read cell 0, which holds anything */
-        int ok = valid[i] > 0.0f;
-        for (int ch = 0; ch < 8; ch++) out[ch][i] = ok ? out[ch][i] : (ch == 3 ? 1.0f : 0.0f);
-        big |= fabsf(out[4][i] * delta[i]) >= 0.25f;
-    }
-    for (i = 0; i < cnt; i++) {
-        float t = out[3][i], phi = out[4][i], d = delta[i];
-        float e, gg;
-        if (big) {
-            expm1_div(phi * d, &e, &gg);
-        } else {
-            /* thin media, the common case: the series alone */
-            float x = phi * d;
-            e = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
-                x * (1.0f / 5040))))));
-            gg = 1.0f + x * e;
-        }
-        float k2 = t * d * e;
-        float ts = t * gg;
-        float a0 = out[0][i] - k2 * out[5][i], a1 = out[1][i] - k2 * out[6][i], a2 = out[2][i] - k2 * out[7][i];
-        out[0][i] = a0 > 0.0f ? (a0 < FLT_MAX ? a0 : FLT_MAX) : 0.0f;
-        out[1][i] = a1 > 0.0f ? (a1 < FLT_MAX ? a1 : FLT_MAX) : 0.0f;
-        out[2][i] = a2 > 0.0f ? (a2 < FLT_MAX ? a2 : FLT_MAX) : 0.0f;
-        out[3][i] = ts > 1.0f ? 1.0f : ts;
-    }
-}
-
 RV_CLONES
 static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
                         long *fb_dy, long *fb_dz)
@@ -376,7 +303,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         yo[i] = y;
         zo[i] = z;
         own[i] = ((xo * py + y) * pz + z) * 8;
-        dstep[i] = j->clipped ? clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
+        dstep[i] = j->clipped ? rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
         j->rad[own[i] / 8] = (float)(rv[i] - j->rad0);
     }
     /* on the octant's edge (A + B >= m, relative: >= |dz| - 1) the linear stencil is a single point
@@ -425,7 +352,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         for (int i = 0; i < cnt; i++) delta[i] = corr * (float)(dq[i] - rp[i]);                               \
     else                                                                                                      \
         for (int i = 0; i < cnt; i++)                                                                         \
-            delta[i] = corr * (dq[i] >= rp[i] ? clip_len(rp[i], dq[i], cs, ce) : -clip_len(dq[i], rp[i], cs, ce));
+            delta[i] = corr * (dq[i] >= rp[i] ? rv_clip_len(rp[i], dq[i], cs, ce) : -rv_clip_len(dq[i], rp[i], cs, ce));
 
     /* The linear triangle is part of the 4x4 block: its central 2x2 holds (A, B), (A+1, B),
      * (A, B+1), (A+1, B+1), and the triangle's "up" half takes the first three, the "down" half
@@ -443,7 +370,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     for (int q = 0; q < 4; q++) {
         int ia = 1 + (q & 1), ib = 1 + (q >> 1);
         RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
-        gather_shift(j, idx, valid, delta, cnt, cen[q]);
+        rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, cen[q]);
     }
     /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly */
     for (int ch = 0; ch < 8; ch++)
@@ -471,7 +398,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
                 pv = cen[(ia - 1) + 2 * (ib - 1)];
             } else {
                 RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
-                gather_shift(j, idx, valid, delta, cnt, v);
+                rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, v);
                 pv = v;
             }
             for (int ch = 0; ch < 4; ch++)

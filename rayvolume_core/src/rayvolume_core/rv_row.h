@@ -4,6 +4,7 @@
 
 #include "rv_batch.h"
 #include "rv_common.h"
+#include <string.h>
 
 #define RV_ROW 64
 
@@ -13,6 +14,80 @@ typedef struct {
     long dx;                 /* the row's x offset from e0 */
     double s0;               /* its octant sign along x */
 } rv_row_ctx;
+
+/* Shared by the row kernels (rv_row.c, rv_subrow.c). */
+static inline double rv_len_g(const double *g, double w0, double w1, double w2)
+{
+    double q = w0 * (g[0] * w0 + 2.0 * g[1] * w1 + 2.0 * g[2] * w2) + w1 * (g[4] * w1 + 2.0 * g[5] * w2) +
+               w2 * g[8] * w2;
+    return sqrt(q > 0.0 ? q : 0.0);
+}
+
+static inline float rv_clip_len(double a, double b, double cs, double ce)
+{
+    double lo = a > cs ? a : cs, hi = b < ce ? b : ce;
+    return hi > lo ? (float)(hi - lo) : 0.0f;
+}
+
+/* (e^x - 1) / x and e^x, accurate to float rounding for any x <= 80. */
+static inline void rv_expm1_div(float x, float *e, float *g)
+{
+    float ge = rv_exp_v(x > 80.0f ? 80.0f : x);
+    float xs = x == 0.0f ? 1.0f : x;
+    float es = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
+               x * (1.0f / 5040))))));
+    int small = fabsf(x) < 0.25f;
+    *e = small ? es : (ge - 1.0f) / xs;
+    *g = small ? 1.0f + x * es : ge;
+}
+
+/* Gather one stencil point of cnt voxels (float offsets idx into cf; invalid ones read as vacuum)
+ * and shift it to the crossing point's distance (delta): out[ch][i], ch 0-3 the shifted (C, t),
+ * 4-7 the medium. */
+static inline __attribute__((always_inline)) void rv_gather_shift(const float *cf, const int32_t *idx,
+                                                                 const float *valid, const float *delta, int cnt,
+                                                                 float out[8][RV_ROW])
+{
+    int i = 0;
+    for (; i + 8 <= cnt; i += 8) {
+        const float *src[8];
+        float *dst[8];
+        for (int p = 0; p < 8; p++) src[p] = cf + idx[i + p];
+        for (int ch = 0; ch < 8; ch++) dst[ch] = &out[ch][i];
+        rv_transpose8(src, dst);
+    }
+    for (; i < cnt; i++) {
+        const float *q = cf + idx[i];
+        for (int ch = 0; ch < 8; ch++) out[ch][i] = q[ch];
+    }
+    int big = 0;
+    for (i = 0; i < cnt; i++) {
+        /* selects, not products: a point outside the box read cell 0, which holds anything */
+        int ok = valid[i] > 0.0f;
+        for (int ch = 0; ch < 8; ch++) out[ch][i] = ok ? out[ch][i] : (ch == 3 ? 1.0f : 0.0f);
+        big |= fabsf(out[4][i] * delta[i]) >= 0.25f;
+    }
+    for (i = 0; i < cnt; i++) {
+        float t = out[3][i], phi = out[4][i], d = delta[i];
+        float e, gg;
+        if (big) {
+            rv_expm1_div(phi * d, &e, &gg);
+        } else {
+            /* thin media, the common case: the series alone */
+            float x = phi * d;
+            e = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
+                x * (1.0f / 5040))))));
+            gg = 1.0f + x * e;
+        }
+        float k2 = t * d * e;
+        float ts = t * gg;
+        float a0 = out[0][i] - k2 * out[5][i], a1 = out[1][i] - k2 * out[6][i], a2 = out[2][i] - k2 * out[7][i];
+        out[0][i] = a0 > 0.0f ? (a0 < FLT_MAX ? a0 : FLT_MAX) : 0.0f;
+        out[1][i] = a1 > 0.0f ? (a1 < FLT_MAX ? a1 : FLT_MAX) : 0.0f;
+        out[2][i] = a2 > 0.0f ? (a2 < FLT_MAX ? a2 : FLT_MAX) : 0.0f;
+        out[3][i] = ts > 1.0f ? 1.0f : ts;
+    }
+}
 
 /* Whether the row kernel can index this job's cells with 32-bit offsets. */
 static inline int rv_row_fits(const rv_job *j)
