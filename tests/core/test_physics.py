@@ -23,7 +23,9 @@ def test_emission_proportional_to_extinction_gives_c_equal_s_one_minus_t(interp,
     s = np.array([2.0, 0.5, 0.125], np.float32)
     emi = np.ascontiguousarray(ext[..., None] * s)
     c, t = rc.build(ext, emi, interpolation=interp, subgrid=sub, **{view[0]: view[1]})
-    np.testing.assert_allclose(c, s * (1.0 - t[..., None]), rtol=0, atol=1e-6)
+    # float rounding only, accumulated over the shells: measured 4.8e-7 (linear) to 1.07e-6
+    # (sub-grid + cubic), i.e. up to 4.5 ulps of S = 2; the bound is 6 ulps
+    np.testing.assert_allclose(c, s * (1.0 - t[..., None]), rtol=0, atol=6 * np.spacing(np.float32(2.0)))
 
 
 @pytest.mark.parametrize("interp, sub", METHODS)

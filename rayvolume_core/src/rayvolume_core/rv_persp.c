@@ -3,6 +3,7 @@
  * its ray (from the true eye) crossed shell n - 1.  Within one octant the shell is the triangle
  * s.x = n with s the octant's signs, and its lattice points are the integer (a, b, c) >= 0 with
  * a + b + c = n, placed at e0 + s * (a, b, c). */
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -570,6 +571,15 @@ static void exact_sub_point(rv_job *j, const rv_geo *g, const int fs[3], long ua
     out->t = o[3];
 }
 
+/* Points of shell M's row a in the face: b in [lo1, hi1], b <= M - a, c = M - a - b in [lo2, hi2]. */
+static inline long row_points(const rv_face *fc, long M, long a)
+{
+    long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
+    if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
+    if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
+    return b1 >= b0 ? b1 - b0 + 1 : 0;
+}
+
 static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     sub_arg *sa = argp;
@@ -578,28 +588,36 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     bt->cnt = 0;
     bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     long wbmax = 0;
-    for (int fi = 0; fi < 8; fi++) wbmax = sa->face[fi].wb > wbmax ? sa->face[fi].wb : wbmax;
-    /* the row kernel indexes cells and face arrays with 32-bit offsets */
-    long *fb = rv_row_fits(j) && (double)sa->face[0].wa * wbmax * 8.0 * 8.0 < 2147483647.0
+    double cellmax = 0.0;
+    for (int fi = 0; fi < 8; fi++) {
+        wbmax = sa->face[fi].wb > wbmax ? sa->face[fi].wb : wbmax;
+        double cnt = (double)sa->face[fi].wa * sa->face[fi].wb;
+        cellmax = cnt > cellmax ? cnt : cellmax;
+    }
+    /* the row kernel indexes cells and face arrays with 32-bit offsets (x 8 floats) */
+    long *fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
                    ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
     for (long m = g->nmin; m <= g->nmax; m++) {
-        long M = 3 * m, row = 0, rows_total = 0;
+        long M = 3 * m, total = 0, acc = 0;
         int par = (int)(m & 1);
         for (int fi = 0; fi < 8; fi++) {
             const rv_face *fc = &sa->face[fi];
             if (fc->empty) continue;
             long a1 = fc->hi[0] < M ? fc->hi[0] : M;
-            if (a1 >= fc->lo[0]) rows_total += a1 - fc->lo[0] + 1;
+            for (long a = fc->lo[0]; a <= a1; a++) total += row_points(fc, M, a);
         }
-        if (rows_total == 0) rows_total = 1;
+        /* contiguous runs of rows per thread, of about equal numbers of points, so that
+         * neighbouring rows share a core */
+        long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
         for (int fi = 0; fi < 8; fi++) {
             rv_face *fc = &sa->face[fi];
             if (fc->empty) continue;
             int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
             long a1 = fc->hi[0] < M ? fc->hi[0] : M;
-            for (long a = fc->lo[0]; a <= a1; a++, row++) {
-                /* contiguous runs of rows per thread, so neighbouring rows share a core */
-                if ((row * nth) / rows_total != tid) continue;
+            for (long a = fc->lo[0]; a <= a1; a++) {
+                long before = acc;
+                acc += row_points(fc, M, a);
+                if (before < t0 || before >= t1) continue;
                 long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
                 /* c = M - a - b must lie in [lo2, hi2] */
                 if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
@@ -666,29 +684,61 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     free(fb);
 }
 
+/* The face arrays are kept between builds, as the padded cells are (_core.c): fresh pages cost
+ * a fault and a zeroing pass per 4 KiB, about a tenth of a sub-grid build. */
+static struct {
+    pthread_mutex_t lock;
+    void *block;
+    size_t size;
+} face_cache = {PTHREAD_MUTEX_INITIALIZER, NULL, 0};
+
 int rv_persp_subgrid(rv_job *j)
 {
     sub_arg sa;
     memset(&sa, 0, sizeof sa);
     geo_init(j, &sa.geo);
     sa.geo.sub = 3;
-    int rc = 0;
-    for (int fi = 0; fi < 8 && rc == 0; fi++) {
-        face_init(j, &sa.geo, fi, &sa.face[fi]);
-        rv_face *fc = &sa.face[fi];
-        if (fc->empty) continue;
-        for (int p = 0; p < 2; p++) {
-            fc->buf[p] = malloc((size_t)fc->wa * fc->wb * sizeof(rv_cell));
-            fc->rad[p] = malloc((size_t)fc->wa * fc->wb * sizeof(float));
-            if (!fc->buf[p] || !fc->rad[p]) rc = -1;
-        }
-    }
-    if (rc == 0) rc = rv_parallel(j, j->nthreads, sub_task, &sa);
+    size_t need = 0;
     for (int fi = 0; fi < 8; fi++) {
-        for (int p = 0; p < 2; p++) {
-            free(sa.face[fi].buf[p]);
-            free(sa.face[fi].rad[p]);
-        }
+        face_init(j, &sa.geo, fi, &sa.face[fi]);
+        need += 2 * (size_t)sa.face[fi].wa * sa.face[fi].wb * (sizeof(rv_cell) + sizeof(float));
     }
+    void *block = NULL;
+    int cached = pthread_mutex_trylock(&face_cache.lock) == 0;
+    if (cached) {
+        if (face_cache.size < need || face_cache.size > 4 * need) {
+            free(face_cache.block);
+            face_cache.block = malloc(need ? need : 1);
+            face_cache.size = face_cache.block ? need : 0;
+        }
+        block = face_cache.block;
+    } else {
+        /* another build (another Python thread) has the cache: private arrays */
+        block = malloc(need ? need : 1);
+    }
+    int rc = block ? 0 : -1;
+    if (rc == 0) {
+        /* cells first (32-byte cells keep malloc's alignment), then the distances */
+        char *at = block;
+        for (int fi = 0; fi < 8; fi++) {
+            rv_face *fc = &sa.face[fi];
+            size_t n = (size_t)fc->wa * fc->wb;
+            for (int p = 0; p < 2; p++) {
+                fc->buf[p] = n ? (rv_cell *)at : NULL;
+                at += n * sizeof(rv_cell);
+            }
+        }
+        for (int fi = 0; fi < 8; fi++) {
+            rv_face *fc = &sa.face[fi];
+            size_t n = (size_t)fc->wa * fc->wb;
+            for (int p = 0; p < 2; p++) {
+                fc->rad[p] = n ? (float *)at : NULL;
+                at += n * sizeof(float);
+            }
+        }
+        rc = rv_parallel(j, j->nthreads, sub_task, &sa);
+    }
+    if (cached) pthread_mutex_unlock(&face_cache.lock);
+    else free(block);
     return rc;
 }

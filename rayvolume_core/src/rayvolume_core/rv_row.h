@@ -41,7 +41,8 @@ static inline void rv_expm1_div(float x, float *e, float *g)
     *g = small ? 1.0f + x * es : ge;
 }
 
-/* Gather one stencil point of cnt voxels (float offsets idx into cf; invalid ones read as vacuum)
+/* Gather one stencil point of cnt voxels (float offsets idx into cf; invalid ones read as vacuum,
+ * valid NULL: all valid)
  * and shift it to the crossing point's distance (delta): out[ch][i], ch 0-3 the shifted (C, t),
  * 4-7 the medium. */
 static inline __attribute__((always_inline)) void rv_gather_shift(const float *cf, const int32_t *idx,
@@ -61,12 +62,13 @@ static inline __attribute__((always_inline)) void rv_gather_shift(const float *c
         for (int ch = 0; ch < 8; ch++) out[ch][i] = q[ch];
     }
     int big = 0;
-    for (i = 0; i < cnt; i++) {
-        /* selects, not products: a point outside the box read cell 0, which holds anything */
-        int ok = valid[i] > 0.0f;
-        for (int ch = 0; ch < 8; ch++) out[ch][i] = ok ? out[ch][i] : (ch == 3 ? 1.0f : 0.0f);
-        big |= fabsf(out[4][i] * delta[i]) >= 0.25f;
-    }
+    if (valid)
+        for (i = 0; i < cnt; i++) {
+            /* selects, not products: a point outside the box read cell 0, which holds anything */
+            int ok = valid[i] > 0.0f;
+            for (int ch = 0; ch < 8; ch++) out[ch][i] = ok ? out[ch][i] : (ch == 3 ? 1.0f : 0.0f);
+        }
+    for (i = 0; i < cnt; i++) big |= fabsf(out[4][i] * delta[i]) >= 0.25f;
     for (i = 0; i < cnt; i++) {
         float t = out[3][i], phi = out[4][i], d = delta[i];
         float e, gg;

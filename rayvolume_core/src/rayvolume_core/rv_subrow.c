@@ -140,8 +140,10 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     }
     int32_t cidx[8][RV_ROW];
     float cw[8][RV_ROW];
-    for (int k = 0; k < 8; k++) {
-        int dx = k & 1, dy = (k >> 1) & 1, dz = k >> 2;
+    /* on a voxel plane (x3 a multiple of 3) the far corners have weight 0: four corners do */
+    const int ncorner = rx == 0 ? 4 : 8;
+    for (int k = 0; k < ncorner; k++) {
+        int dx = k >> 2, dy = (k >> 1) & 1, dz = k & 1;
         int32_t off = (dx * pyz + dy * pz + dz) * 8;
         float fx = dx ? 1.0f - wx : wx;
         for (int i = 0; i < cnt; i++) {
@@ -155,7 +157,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     {
         const float *cf = (const float *)j->cells;
         float tmp[8][RV_ROW];
-        for (int k = 0; k < 8; k++) {
+        for (int k = 0; k < ncorner; k++) {
             int i = 0;
             for (; i + 8 <= cnt; i += 8) {
                 const float *src[8];
@@ -179,22 +181,71 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const double cs = j->clip_start, ce = j->clip_end;
     int32_t idx[RV_ROW];
     float delta[RV_ROW], valid[RV_ROW];
-    double dq[RV_ROW];
+    /* Unclipped, the shift rq - rp = (rv - rp) + (rq - rv) is computed in float as
+     * rq - rv = num / (rv (1 + rq / rv)), num = 2 w.G.o + o.G.o with o the stencil point's offset
+     * from the point w: no cancellation and no double square root per stencil point.  o is linear
+     * in the stencil's (ra, rb), o = ra ea + rb eb + oc, so num is a quadratic in them. */
+    float n0[RV_ROW], na[RV_ROW], nb[RV_ROW], irv2[RV_ROW], rvf[RV_ROW], dsf[RV_ROW];
+    const double ea[3] = {fs0 / 3.0, 0.0, -fs2 / 3.0}, eb[3] = {0.0, fs1 / 3.0, -fs2 / 3.0}, oc[3] = {0.0, 0.0, -fs2};
+    double Gea[3], Geb[3], Goc[3];
+    for (int r = 0; r < 3; r++) {
+        Gea[r] = g[3 * r] * ea[0] + g[3 * r + 1] * ea[1] + g[3 * r + 2] * ea[2];
+        Geb[r] = g[3 * r] * eb[0] + g[3 * r + 1] * eb[1] + g[3 * r + 2] * eb[2];
+        Goc[r] = g[3 * r] * oc[0] + g[3 * r + 1] * oc[1] + g[3 * r + 2] * oc[2];
+    }
+    const float naa = (float)(ea[0] * Gea[0] + ea[1] * Gea[1] + ea[2] * Gea[2]);
+    const float nab = (float)(2.0 * (ea[0] * Geb[0] + ea[1] * Geb[1] + ea[2] * Geb[2]));
+    const float nbb = (float)(eb[0] * Geb[0] + eb[1] * Geb[1] + eb[2] * Geb[2]);
+    const double eoa = 2.0 * (ea[0] * Goc[0] + ea[1] * Goc[1] + ea[2] * Goc[2]);
+    const double eob = 2.0 * (eb[0] * Goc[0] + eb[1] * Goc[1] + eb[2] * Goc[2]);
+    const double ooc = oc[0] * Goc[0] + oc[1] * Goc[1] + oc[2] * Goc[2];
+    int allv = 1;
+    for (int i = 0; i < cnt; i++) {
+        /* G w . v = w . G v (G symmetric) */
+        double wa_ = w0[i] * Gea[0] + w1[i] * Gea[1] + w2[i] * Gea[2];
+        double wb_ = w0[i] * Geb[0] + w1[i] * Geb[1] + w2[i] * Geb[2];
+        double wo_ = w0[i] * Goc[0] + w1[i] * Goc[1] + w2[i] * Goc[2];
+        n0[i] = (float)(2.0 * wo_ + ooc);
+        na[i] = (float)(2.0 * wa_ + eoa);
+        nb[i] = (float)(2.0 * wb_ + eob);
+        irv2[i] = (float)(1.0 / (rv[i] * rv[i]));
+        rvf[i] = (float)rv[i];
+        dsf[i] = (float)(rv[i] - rp[i]);
+        /* the whole 4x4 block (which holds the triangle) inside the face's ranges */
+        int32_t s2 = A[i] + B[i];
+        allv &= (A[i] - 1 >= ra_lo) & (A[i] + 2 <= ra_hi) & (B[i] - 1 >= bl[i]) & (B[i] + 2 <= bh[i]) &
+                (cl[i] - 7 - s2 >= 0) & (cl[i] - 1 - s2 <= cr);
+    }
+    const float *vmask = allv ? NULL : valid;
 #define RV_SUBPOINT(RA, RB)                                                                                   \
-    for (int i = 0; i < cnt; i++) {                                                                           \
-        int32_t ra = (RA), rb = (RB), rc = -3 - ra - rb;                                                      \
-        int32_t cq = cl[i] + rc;                                                                              \
-        int in = (ra >= ra_lo) & (ra <= ra_hi) & (rb >= bl[i]) & (rb <= bh[i]) & (cq >= 0) & (cq <= cr);       \
-        valid[i] = in ? 1.0f : 0.0f;                                                                          \
-        idx[i] = in ? (pidx[i] + ra * wb + rb) * 8 : 0;                                                       \
-        dq[i] = rv_len_g(g, w0[i] + fs0 * ra * (1.0 / 3.0), w1[i] + fs1 * rb * (1.0 / 3.0),                    \
-                         w2[i] + fs2 * rc * (1.0 / 3.0));                                                     \
-    }                                                                                                         \
-    if (!clipped)                                                                                             \
-        for (int i = 0; i < cnt; i++) delta[i] = corr * (float)(dq[i] - rp[i]);                               \
+    if (!allv)                                                                                                \
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            int32_t ra = (RA), rb = (RB), rc = -3 - ra - rb;                                                  \
+            int32_t cq = cl[i] + rc;                                                                          \
+            int in = (ra >= ra_lo) & (ra <= ra_hi) & (rb >= bl[i]) & (rb <= bh[i]) & (cq >= 0) & (cq <= cr);   \
+            valid[i] = in ? 1.0f : 0.0f;                                                                      \
+            idx[i] = in ? (pidx[i] + ra * wb + rb) * 8 : 0;                                                   \
+        }                                                                                                     \
     else                                                                                                      \
-        for (int i = 0; i < cnt; i++)                                                                         \
-            delta[i] = corr * (dq[i] >= rp[i] ? rv_clip_len(rp[i], dq[i], cs, ce) : -rv_clip_len(dq[i], rp[i], cs, ce));
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            int32_t ra = (RA), rb = (RB);                                                                     \
+            idx[i] = (pidx[i] + ra * wb + rb) * 8;                                                            \
+        }                                                                                                     \
+    if (!clipped)                                                                                             \
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            float ra = (float)(RA), rb = (float)(RB);                                                         \
+            float num = n0[i] + ra * (na[i] + naa * ra + nab * rb) + rb * (nb[i] + nbb * rb);                \
+            float q = 1.0f + num * irv2[i];                                                                   \
+            float sq = sqrtf(q > 0.0f ? q : 0.0f);                                                            \
+            delta[i] = corr * (dsf[i] + num / (rvf[i] * (1.0f + sq)));                                        \
+        }                                                                                                     \
+    else                                                                                                      \
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            int32_t ra = (RA), rb = (RB), rc = -3 - ra - rb;                                                  \
+            double rq = rv_len_g(g, w0[i] + fs0 * ra * (1.0 / 3.0), w1[i] + fs1 * rb * (1.0 / 3.0),            \
+                                 w2[i] + fs2 * rc * (1.0 / 3.0));                                             \
+            delta[i] = corr * (rq >= rp[i] ? rv_clip_len(rp[i], rq, cs, ce) : -rv_clip_len(rq, rp[i], cs, ce)); \
+        }
 
     /* the linear triangle: up (A, B), (A+1, B), (A, B+1); down (A+1, B+1), (A+1, B), (A, B+1).
      * Cubic gathers the block's central 2x2 first, which holds both halves. */
@@ -203,15 +254,15 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         for (int q = 0; q < 4; q++) {
             int ia = q & 1, ib = q >> 1;
             RV_SUBPOINT(A[i] + ia, B[i] + ib)
-            rv_gather_shift(pf, idx, valid, delta, cnt, p[q]);
+            rv_gather_shift(pf, idx, vmask, delta, cnt, p[q]);
         }
     } else {
         RV_SUBPOINT(A[i] + (int32_t)dnf[i], B[i] + (int32_t)dnf[i])
-        rv_gather_shift(pf, idx, valid, delta, cnt, p[0]);
+        rv_gather_shift(pf, idx, vmask, delta, cnt, p[0]);
         RV_SUBPOINT(A[i] + 1, B[i])
-        rv_gather_shift(pf, idx, valid, delta, cnt, p[1]);
+        rv_gather_shift(pf, idx, vmask, delta, cnt, p[1]);
         RV_SUBPOINT(A[i], B[i] + 1)
-        rv_gather_shift(pf, idx, valid, delta, cnt, p[2]);
+        rv_gather_shift(pf, idx, vmask, delta, cnt, p[2]);
     }
     /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly */
     for (int ch = 0; ch < 8; ch++)
@@ -238,7 +289,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
                     pv = p[(ia - 1) + 2 * (ib - 1)];
                 } else {
                     RV_SUBPOINT(A[i] - 1 + ia, B[i] - 1 + ib)
-                    rv_gather_shift(pf, idx, valid, delta, cnt, v);
+                    rv_gather_shift(pf, idx, vmask, delta, cnt, v);
                     pv = v;
                 }
                 for (int ch = 0; ch < 4; ch++)
