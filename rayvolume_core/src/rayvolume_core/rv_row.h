@@ -91,6 +91,46 @@ static inline __attribute__((always_inline)) void rv_gather_shift(const float *c
     }
 }
 
+/* The step from the crossing point to the voxel through the trapezoid medium: lin holds the
+ * interpolated (C, t) and medium at the crossing point (clamped >= 0), own the voxel's medium.
+ * Thin chunks (every optical depth < 0.25, the common case) take the series alone. */
+static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float lin[8][RV_ROW],
+                                                              float own[4][RV_ROW], const float *dstep,
+                                                              float res[4][RV_ROW])
+{
+    float y[RV_ROW];
+    int big = 0;
+    for (int i = 0; i < cnt; i++) {
+        y[i] = 0.5f * (lin[4][i] + own[0][i]) * dstep[i];
+        big |= y[i] >= 0.25f;
+    }
+    for (int i = 0; i < cnt; i++) {
+        float d = dstep[i], yi = y[i];
+        float f = 1.0f - yi * (0.5f - yi * (1.0f / 6 - yi * (1.0f / 24 - yi * (1.0f / 120 - yi * (1.0f / 720 -
+                  yi * (1.0f / 5040))))));
+        float et, gl;
+        if (big) {
+            float phi = 0.5f * (lin[4][i] + own[0][i]);
+            float et_big = rv_exp_v(-yi);
+            int small = yi < 0.25f;
+            float phs = small ? 1.0f : phi;
+            et = small ? 1.0f - yi * f : et_big;
+            gl = small ? d * f : (1.0f - et_big) / phs;
+        } else {
+            et = 1.0f - yi * f;
+            gl = d * f;
+        }
+        float tw = lin[3][i] * gl;
+        float r0 = lin[0][i] + tw * 0.5f * (lin[5][i] + own[1][i]);
+        float r1 = lin[1][i] + tw * 0.5f * (lin[6][i] + own[2][i]);
+        float r2 = lin[2][i] + tw * 0.5f * (lin[7][i] + own[3][i]);
+        res[0][i] = r0 < FLT_MAX ? r0 : FLT_MAX;
+        res[1][i] = r1 < FLT_MAX ? r1 : FLT_MAX;
+        res[2][i] = r2 < FLT_MAX ? r2 : FLT_MAX;
+        res[3][i] = lin[3][i] * et;
+    }
+}
+
 /* Whether the row kernel can index this job's cells with 32-bit offsets. */
 static inline int rv_row_fits(const rv_job *j)
 {

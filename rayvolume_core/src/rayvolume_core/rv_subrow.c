@@ -316,26 +316,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
 
     /* the step from the crossing point to the point through the trapezoid medium */
     float res[4][RV_ROW];
-    for (int i = 0; i < cnt; i++) {
-        float d = dstep[i];
-        float phi = 0.5f * (lin[4][i] + om[0][i]);
-        float y = phi * d;
-        float f = 1.0f - y * (0.5f - y * (1.0f / 6 - y * (1.0f / 24 - y * (1.0f / 120 - y * (1.0f / 720 -
-                  y * (1.0f / 5040))))));
-        float et_big = rv_exp_v(-y);
-        int small = y < 0.25f;
-        float phs = small ? 1.0f : phi;
-        float et = small ? 1.0f - y * f : et_big;
-        float gl = small ? d * f : (1.0f - et_big) / phs;
-        float tw = lin[3][i] * gl;
-        float r0 = lin[0][i] + tw * 0.5f * (lin[5][i] + om[1][i]);
-        float r1 = lin[1][i] + tw * 0.5f * (lin[6][i] + om[2][i]);
-        float r2 = lin[2][i] + tw * 0.5f * (lin[7][i] + om[3][i]);
-        res[0][i] = r0 < FLT_MAX ? r0 : FLT_MAX;
-        res[1][i] = r1 < FLT_MAX ? r1 : FLT_MAX;
-        res[2][i] = r2 < FLT_MAX ? r2 : FLT_MAX;
-        res[3][i] = lin[3][i] * et;
-    }
+    rv_step_rows(cnt, lin, om, dstep, res);
     for (int i = 0; i < cnt; i++) {
         rv_cell *o = &c->cur[bs[i] - c->lo[1]];
         o->c[0] = res[0][i];
