@@ -39,21 +39,22 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const int other0 = s0 != fs0;
     const double ey1 = f1 < 0.0 ? -1.0 : 1.0, ey2 = f2 < 0.0 ? -1.0 : 1.0;
     const double da = (double)a;
+    /* Every point the kernel keeps has its octant's signs (the others are redone by the general
+     * path), so sum s f, the crossing's parameter and the first crossing coordinate are the row's. */
+    const double sf = s0 * f0 + fs1 * f1 + fs2 * f2;
+    const double lam = (dm - sf) / (dn - sf), inv = 1.0 / (dn - sf);
+    double v0r = 3.0 * s0 * (f0 + lam * x0);
+    v0r = v0r > 0.0 ? v0r : 0.0;
     for (int i = 0; i < cnt; i++) {
         /* (branch-free, no loop invariants in selects: this loop vectorizes) */
         long b = bs[i], cc = M - a - b;
         double U1 = (double)b, U2 = (double)cc;
         double x1 = fs1 * U1 / 3.0 - f1, x2 = fs2 * U2 / 3.0 - f2;
-        double s1 = U1 != 0.0 ? fs1 : ey1;
-        double s2 = U2 != 0.0 ? fs2 : ey2;
-        double sf = s0 * f0 + s1 * f1 + s2 * f2;
         double r = rv_len_g(g, x0, x1, x2);
-        double lam = (dm - sf) / (dn - sf);
-        double v0 = 3.0 * s0 * (f0 + lam * x0), v1 = 3.0 * s1 * (f1 + lam * x1);
-        v0 = v0 > 0.0 ? v0 : 0.0;
+        double v1 = 3.0 * fs1 * (f1 + lam * x1);
         v1 = v1 > 0.0 ? v1 : 0.0;
-        double sc = v0 + v1 > Mp ? Mp / (v0 + v1) : 1.0;
-        v0 *= sc;
+        double sc = v0r + v1 > Mp ? Mp / (v0r + v1) : 1.0;
+        double v0 = v0r * sc;
         v1 *= sc;
         double fa = floor(v0), fb = floor(v1);
         fA[i] = fa;
@@ -62,7 +63,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         w1[i] = x1;
         w2[i] = x2;
         rv[i] = r;
-        rp[i] = r - r / (dn - sf);
+        rp[i] = r - r * inv;
         u0[i] = v0 - fa;
         u1[i] = v1 - fb;
         /* relative to the point, clamped: beyond that only "outside the face" matters */
