@@ -112,3 +112,90 @@ def test_rgb_extinction_broadcasts():
     ext, _ = joint_grid.combine(jf, [(grey, z, m), (rgb, z, m)])
     assert ext.shape == (4, 4, 4, 3)
     np.testing.assert_allclose(ext[1, 1, 1], [2, 3, 4])
+
+
+# -- the paper's translucent slices (logic/slices.py) --------------------------------------------
+from addon.logic import slices  # noqa: E402
+
+
+def _camera(eye, target):
+    f = np.asarray(target, float) - eye
+    f /= np.linalg.norm(f)
+    r = np.cross(f, (0, 0, 1.0))
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = r, u, -f, eye
+    return m
+
+
+def test_slices_are_the_box_sections_far_first():
+    a2w = grid((0.3, -0.2, 0.1), 0.1, angles=(0.4, 0.6, 0.9), scale=(1.3, 0.8, 1.0))
+    shape = (20, 14, 9)
+    eye = np.array([4.0, -3.0, 2.5])
+    cam = _camera(eye, (1.0, 0.5, 0.5))
+    r, u, f = cam[:3, 0], cam[:3, 1], -cam[:3, 2]
+    corners = slices.box_corners(shape, a2w)
+    z, spacing = slices.depths(corners, eye, f, 0.05)
+    assert spacing == 0.05 and np.all(np.diff(z) < 0)               # far first, evenly spaced
+    assert np.allclose(np.diff(z), -0.05)
+    cz = (corners - eye) @ f
+    assert z.min() >= cz.min() and z.max() <= cz.max() and z.max() > cz.max() - 0.05
+    poly, n = slices.polygons(corners, eye, f, r, u, z)
+    assert np.all((n >= 3) & (n <= 6))
+    assert np.allclose((poly - eye) @ f, z[:, None])                   # each on its plane
+    idx = (poly - a2w[:3, 3]) @ np.linalg.inv(a2w[:3, :3]).T           # inside the box
+    assert np.all(idx > -1e-9) and np.all(idx < np.array(shape) - 1 + 1e-9)
+    # The fan covers the section: its area equals the box volume's slice area, integrated over z
+    # (sum of areas x spacing ~ volume of the box through the outer voxel centres).
+    tris = slices.fan_faces(len(z)).reshape(len(z), -1, 3) - (np.arange(len(z)) * slices.VERTS_PER_SLICE)[:, None, None]
+    flat = poly
+    area = np.zeros(len(z))
+    for k in range(len(z)):
+        p = flat[k][tris[k]]
+        area[k] = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    vol = abs(np.linalg.det(a2w[:3, :3])) * np.prod(np.array(shape) - 1)
+    assert abs(area.sum() * spacing - vol) < 0.02 * vol
+    # Too many planes for MAX_SLICES: the spacing grows instead.
+    z2, s2 = slices.depths(corners, eye, f, 1e-4)
+    assert len(z2) <= slices.MAX_SLICES and s2 > 1e-4
+
+
+def test_slices_composite_converges_to_the_summed_media():
+    """Formula (3) over n slabs of a homogeneous guest inside an emitting host (host's exact
+    ray-volume at each slice): converges to the exact integral of the summed media as the spacing
+    shrinks (first order: the slab terms are exact, the host is taken at the slab's front)."""
+    phi_a, psi_a, phi_b, psi_b = 0.7, np.array([0.3, 0.2, 0.1]), 1.9, np.array([0.1, 0.5, 0.9])
+    length = 2.0
+    exact = (psi_a + psi_b) / (phi_a + phi_b) * (1 - np.exp(-(phi_a + phi_b) * length))
+
+    def composite(n):
+        d = length / n
+        pix, tacc = np.zeros(3), 1.0
+        for k in range(n):
+            ta = np.exp(-phi_a * (k + 0.5) * d)          # the slice in the slab's middle
+            tp, cp = slices.slab(phi_b, psi_b, d)
+            em, _ = slices.fragment(psi_a / phi_a * (1 - ta), ta, tp, cp)
+            pix, tacc = pix + tacc * em, tacc * tp
+        # the host's far end, behind the last slice: C(z_e) on the hull's back face
+        return pix + tacc * psi_a / phi_a * (1 - np.exp(-phi_a * length))
+
+    errs = [np.abs(composite(n) - exact).max() for n in (10, 40, 160)]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 2e-3
+    tp0, cp0 = slices.slab(0.0, psi_b, 0.1)                   # phi -> 0: psi d, transparent
+    assert tp0 == 1.0 and np.allclose(cp0, psi_b * 0.1)
+    tp1, cp1 = slices.slab(1e-5, psi_b, 0.1)
+    assert np.allclose(cp1, psi_b * 0.1, rtol=1e-5)
+
+
+def test_host_is_sampled_at_the_ray_exit_behind_its_box():
+    n1 = np.array([9.0, 9.0, 9.0])
+    e = np.array([-5.0, 4.5, 4.5])
+    inside = slices.host_point([3.0, 4.5, 4.5], e, n1)
+    assert np.allclose(inside, [3.0, 4.5, 4.5])
+    behind = slices.host_point([20.0, 4.5, 4.5], e, n1)
+    assert np.allclose(behind, [9.0, 4.5, 4.5], atol=1e-5)
+    before = slices.host_point([-1.0, 4.5, 4.5], e, n1)       # in front of the box: itself (outside)
+    assert np.allclose(before, [-1.0, 4.5, 4.5])
+    s, a = slices.medium_encoding(np.array([[[0.0, 2.0], [1.0, 4.0]]]))
+    assert s == 4.0 and np.allclose(s * (1 - a), [[[0.0, 2.0], [1.0, 4.0]]])
