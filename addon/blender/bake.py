@@ -8,7 +8,7 @@ import os
 import bpy
 import numpy as np
 
-from . import handlers, names, scene_setup
+from . import handlers, names, scene_setup, volume_slices
 from .volume_update import RGB_IMAGE
 
 KINDS = ("atlas", RGB_IMAGE)   # the atlas, and the RGB transmittance one where absorption is coloured
@@ -100,6 +100,14 @@ def bake(context, start, end, folder):
     folder = bpy.path.abspath(folder)
     os.makedirs(folder, exist_ok=True)
     hulls = scene_setup.hulls(scene)
+    sliced = sorted(o[volume_slices.GUEST_KEY] for o in scene.objects
+                    if names.tagged(o) and volume_slices.GUEST_KEY in o)
+    if sliced:
+        # The slices are regenerated from the camera every frame: a baked file (no Python) would
+        # keep one frame's slices. The joint ray-volume bakes like any other.
+        raise RuntimeError(f"{', '.join(sliced)}: drawn as translucent slices, which follow the camera every "
+                           "frame and cannot be baked; set Overlapping Volumes to Joint Ray-Volume and Set Up "
+                           "again before baking")
     wm = context.window_manager
     wm.progress_begin(start, end)
     written = 0

@@ -2,7 +2,7 @@
 import bpy
 from bpy.app.handlers import persistent
 
-from . import names, scene_setup
+from . import names, scene_setup, volume_slices
 
 _busy = False   # our own image/mesh writes trigger depsgraph updates; do not recurse into them
 
@@ -34,6 +34,11 @@ def on_frame_change(scene, depsgraph=None):
 
 @persistent
 def on_render_pre(scene, depsgraph=None):
+    s = getattr(scene, "rayvolume", None)
+    if s is not None and s.is_setup:
+        # Cycles renders the volumes themselves: the slices (dozens of transparent layers, past
+        # Cycles' transparent bounce limit) are for Eevee only.
+        volume_slices.show_for_engine(scene)
     if not _active(scene):
         return
     update_scene(scene, depsgraph)

@@ -39,8 +39,8 @@ def _medium(depsgraph, obj, desc, data_key):
 
 
 def plan(scene, depsgraph, volumes):
-    """-> list of groups (lists of Volume objects), anchor first. A volume that cannot be read
-    stays alone, so the single-volume path reports its error."""
+    """-> list of groups (lists of Volume objects), anchor first (SLICES: the host, the largest box).
+    A volume that cannot be read stays alone, so the single-volume path reports its error."""
     if scene.rayvolume.overlap_method == "SEPARATE" or len(volumes) < 2:
         return [[v] for v in volumes]
     camera = volume_update.active_camera(scene)
@@ -54,8 +54,12 @@ def plan(scene, depsgraph, volumes):
             continue
         boxes.append((shape, a2w))
         ok.append(v)
-    groups = [[ok[i] for i in g] for g in overlap.groups(boxes)] if ok else []
-    return groups + alone
+    groups = overlap.groups(boxes) if ok else []
+    if scene.rayvolume.overlap_method == "SLICES":
+        from . import volume_slices
+        size = [float(np.prod(s)) * abs(float(np.linalg.det(m[:3, :3]))) for s, m in boxes]
+        groups = [volume_slices.choose_host(g, [size[i] for i in g]) for g in groups]
+    return [[ok[i] for i in g] for g in groups] + alone
 
 
 def mark_hull(hull, group):

@@ -159,14 +159,29 @@ def _index_from_object_space(w, volume_object):
     return w.vlerp(fallback, precise, has_map)
 
 
-def set_constants(sampler, composite, layout, object_to_array):
-    """Update the per-frame values in place. object_to_array: 4x4 (object space -> array index)."""
+def medium_sampler_group(volume_object, image):
+    """The same seam-free sampler over a guest's medium atlas (volume_slices.py): Color = psi,
+    Transmittance = 1 - phi / S inside the grid, 0 and 1 (no medium) outside."""
+    g = _get_or_create(names.per_volume("medium_sampler", volume_object.name), _build_sampler, image)
+    for n in g.nodes:
+        if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
+            n.image = image
+    return g
+
+
+def set_sampler_constants(sampler, layout):
+    """A sampler's grid size and atlas layout, in place (no shader recompilation)."""
     vals = {"nx": layout.nx, "ny": layout.ny, "nz": layout.nz, "cols": layout.cols,
             "width": layout.width, "height": layout.height}
     for c, v in vals.items():
         s = sampler.nodes["RV_" + c].outputs[0]
         if s.default_value != float(v):
             s.default_value = float(v)
+
+
+def set_constants(sampler, composite, layout, object_to_array):
+    """Update the per-frame values in place. object_to_array: 4x4 (object space -> array index)."""
+    set_sampler_constants(sampler, layout)
     nodes = composite.nodes
     for r in range(3):
         row = tuple(float(x) for x in object_to_array[r][:3])

@@ -19,6 +19,8 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
         col.prop(s, "threads")
         col.prop(s, "use_culling")
         col.prop(s, "overlap_method")
+        if s.overlap_method == "SLICES":
+            col.prop(s, "slice_spacing")
         col.prop(s, "enabled")
         col.prop(s, "cache_directory")
         row = col.row(align=True)

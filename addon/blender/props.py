@@ -43,7 +43,12 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
     # (README, "Volumes in volumes").
     overlap_method: EnumProperty(name="Overlapping Volumes", default="JOINT", items=[
         ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
-        ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other")])
+        ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other"),
+        ("SLICES", "Translucent Slices", "The paper's scheme: the largest volume of a group keeps its ray-volume, "
+                                         "the others are drawn inside it as view-aligned translucent slices")])
+    slice_spacing: FloatProperty(name="Slice Spacing", min=0.05, max=8.0, default=0.5,
+                                 description="Translucent Slices: view-depth spacing of the slices, in the "
+                                             "volume's smallest voxel size")
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
     cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
     # Last build, shown in the panel (seconds).

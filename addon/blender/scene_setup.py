@@ -4,7 +4,8 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import joint_volumes, mesh_index, names, node_groups, shadows, volume_update, wrap_materials
+from . import (joint_volumes, mesh_index, names, node_groups, shadows, volume_slices, volume_update,
+               wrap_materials)
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 
@@ -130,9 +131,14 @@ def setup(scene, depsgraph):
     if not volumes:
         return [("WARNING", "no visible Volume object in the scene")]
     stats = []
-    # Overlapping volumes share one joint ray-volume, named after the group's first member.
-    for group in joint_volumes.plan(scene, depsgraph, volumes):
+    slices = scene.rayvolume.overlap_method == "SLICES"
+    # Overlapping volumes share one joint ray-volume, named after the group's first member
+    # (SLICES: the first member, the host, keeps its own; the others are drawn as slices in it).
+    plan = joint_volumes.plan(scene, depsgraph, volumes)
+    _drop_stale(scene, {g[0].name for g in plan}, {v.name for g in plan for v in g[1:]} if slices else set())
+    for group in plan:
         obj = group[0]
+        guests = group[1:] if slices else []
         try:
             image = _image(obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
@@ -140,17 +146,27 @@ def setup(scene, depsgraph):
             sampler = node_groups.sampler_group(obj, image, image_rgb)
             composite = node_groups.composite_group(obj, sampler)
             hull = _hull(scene, obj, sampler)
-            joint_volumes.mark_hull(hull, group)
-            if len(group) > 1:
+            joint_volumes.mark_hull(hull, [obj] if slices else group)
+            volume_slices.mark_guests(hull, guests)
+            if len(group) > 1 and not slices:
                 st = joint_volumes.update(scene, depsgraph, group, hull, image, sampler, force=True)
             else:
                 st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
+            guest_stats = []
+            for g in guests:
+                volume_slices.setup(scene, obj, g, sampler, _collection(scene))
+                guest_stats.append(volume_slices.update(scene, depsgraph, obj, g, force=True))
         except volume_update.VolumeError as e:
             reports.append(("ERROR", str(e)))
             _remove_volume(obj.name)
+            for g in guests:
+                _remove_volume(g.name)
             continue
         stats.append(st)
+        stats.extend(x for x in guest_stats if x is not None)
         reports.extend(("WARNING", w) for w in st["warnings"])
+        for x in guest_stats:
+            reports.extend(("WARNING", w) for w in (x or {}).get("warnings", []))
         for member in group:
             wrap_materials.hide_from_eevee(volume_update.volume_material(member))
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
@@ -164,11 +180,41 @@ def setup(scene, depsgraph):
 
 def _parts(volume_name):
     for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
+                       ("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
                        ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
+                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images),
                        ("atlas", bpy.data.images), (volume_update.RGB_IMAGE, bpy.data.images)):
         db = coll.get(names.per_volume(kind, volume_name))
         if db is not None and names.tagged(db):
             yield coll, db
+
+
+def _remove_slices(volume_name):
+    for kind, coll in (("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
+                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images)):
+        db = coll.get(names.per_volume(kind, volume_name))
+        if db is not None and names.tagged(db):
+            coll.remove(db)
+    volume_slices.forget(volume_name)
+
+
+def _drop_stale(scene, anchors, guests):
+    """Set Up again after the groups or the overlap method changed: remove the hulls of volumes
+    that are no longer a group's anchor (their meshes unwrapped first, so that they are wrapped
+    again with the right composite) and the slices of volumes that are no longer guests."""
+    for hull in hulls(scene):
+        src = hull[names.SOURCE_KEY]
+        if src in anchors:
+            continue
+        composite = bpy.data.node_groups.get(names.per_volume("composite", src))
+        for mat in bpy.data.materials:
+            grp = mat.node_tree.nodes.get(names.PREFIX + "composite") if mat.node_tree else None
+            if wrap_materials.is_wrapped(mat) and grp is not None and grp.node_tree is composite:
+                wrap_materials.unwrap(mat)
+        _remove_volume(src)
+    for o in [o for o in bpy.data.objects if names.tagged(o) and volume_slices.GUEST_KEY in o]:
+        if o[volume_slices.GUEST_KEY] not in guests:
+            _remove_slices(o[volume_slices.GUEST_KEY])
 
 
 def _remove_volume(volume_name):
@@ -176,6 +222,7 @@ def _remove_volume(volume_name):
         coll.remove(db)
     volume_update.forget(volume_name)
     joint_volumes.forget(volume_name)
+    volume_slices.forget(volume_name)
 
 
 def hulls(scene):
@@ -205,6 +252,14 @@ def refresh(scene, depsgraph, force=False):
             continue
         if st is not None:
             stats.append(st)
+        for g in volume_slices.guests_of(scene, hull):     # after the host: they read its last build
+            try:
+                gst = volume_slices.update(scene, depsgraph, obj, g, force=force)
+            except volume_update.VolumeError as e:
+                errors.append(str(e))
+                continue
+            if gst is not None:
+                stats.append(gst)
         # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
         mesh_index.update(scene, depsgraph, obj,
                           bpy.data.node_groups.get(names.per_volume("composite", hull[names.SOURCE_KEY])))
@@ -231,4 +286,5 @@ def remove(scene):
         scene.rayvolume.is_setup = False
     volume_update.forget()
     joint_volumes.forget()
+    volume_slices.forget()
     last_errors.clear()

@@ -1,4 +1,5 @@
-"""Cost of several volumes (issue 6): one volume vs two separate vs two joined into one grid.
+"""Cost of several volumes (issue 6): one volume vs two separate vs two joined into one grid vs
+the paper's translucent slices (B drawn as slices inside A's ray-volume).
 
     .venv/bin/python tests/addon/bench_multi_volume.py
 
@@ -6,7 +7,9 @@ Cloud A 96^3 (voxel 0.03), cloud B 64^3 (voxel 0.05, rotated, scaled) through it
 voxels built, time of a frame whose camera moved (reading + resampling, core, upload; the joint
 grid is resampled only when a member changes, so a camera move costs core + upload only), the time
 of a frame where a member moved (resampled again), and the peak memory the update allocates
-(tracemalloc, numpy included). Cubic interpolation, no culling.
+(tracemalloc, numpy included). Cubic interpolation, no culling. For the slices also: their
+count, the geometry update's share of the frame, the medium atlas and slice mesh sizes, and the
+Eevee render time of one 160x90 frame for every case (the second render, shaders compiled).
 """
 import os
 import sys
@@ -21,7 +24,7 @@ import bpy  # noqa: E402
 
 import addon  # noqa: E402
 import scenes as S  # noqa: E402
-from addon.blender import scene_setup  # noqa: E402
+from addon.blender import names, scene_setup, volume_slices  # noqa: E402
 
 
 def _frame(scene, move):
@@ -59,8 +62,22 @@ def case(tmp, label, with_b, method):
                        ("volume moved", lambda: setattr(bpy.data.objects["A"], "location", (0.01, 0, 0)))):
         dt, peak = _frame(scene, move)
         rows.append((label, what, s.voxels_built, s.time_read, s.time_core, s.time_upload, dt, peak))
+        for guest, sl in volume_slices.last_stats.items() if method == "SLICES" else ():
+            print(f"{label}, {what}: host {scene_setup.hulls(scene)[0][names.SOURCE_KEY]}, {guest} as "
+                  f"{sl['slices']} slices of spacing {sl['spacing']:.3f}, slice update "
+                  f"{sl['slice_time'] * 1e3:.1f} ms (medium atlas upload included when the guest changed), medium atlas "
+                  f"{sl['medium_bytes'] / 2 ** 20:.1f} MB, slice mesh {sl['mesh_bytes'] / 2 ** 20:.2f} MB")
+    S.render_settings(scene, "BLENDER_EEVEE", width=160, height=90)
+    path = os.path.join(tmp, "frame.exr")
+    S.render_exr(scene, path)                       # compiles the shaders
+    t = time.perf_counter()
+    S.render_exr(scene, path)
+    render_s[label] = time.perf_counter() - t
     addon.unregister()
     return rows
+
+
+render_s = {}
 
 
 def main():
@@ -68,6 +85,7 @@ def main():
     rows = case(tmp, "A alone", False, "JOINT")
     rows += case(tmp, "A + B separate", True, "SEPARATE")
     rows += case(tmp, "A + B joint", True, "JOINT")
+    rows += case(tmp, "A + B slices", True, "SLICES")
     for label, _, vox, *_ in rows[::3]:
         print(f"{label}: {vox} voxels built per frame")
     print("\n| case | frame | voxels built | reading + resampling ms | core ms | upload ms | frame ms | peak MB |")
@@ -75,6 +93,8 @@ def main():
     for label, what, vox, tr, tc, tu, dt, peak in rows:
         print(f"| {label} | {what} | {vox} | {tr * 1e3:.0f} | {tc * 1e3:.0f} | {tu * 1e3:.0f} | "
               f"{dt * 1e3:.0f} | {peak / 2 ** 20:.0f} |")
+    print("\nEevee render of one 160x90 frame (shaders compiled): " + ", ".join(
+        f"{k} {v:.2f} s" for k, v in render_s.items()))
 
 
 if __name__ == "__main__":

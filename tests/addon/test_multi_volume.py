@@ -2,25 +2,31 @@
 small dense inside large thin; a volume far outside the view; remove() with several volumes.
 
 Renders against Cycles as tests/test_renders.py does (CPU, biased volume mode, step rate 0.25,
-linear EXR, 128x72, self-lit surfaces, no world). Each render test prints Eevee + rayvolume with
-the add-on's defaults (joint ray-volume for overlapping volumes) and Eevee's own volumetrics; the
-interpenetrating pair also with separate ray-volumes (overlap_method SEPARATE, what the add-on did
-before issue 6). Materials are shared between tests where possible
+linear EXR, 128x72, self-lit surfaces, no world). Each render test prints, side by side on the
+same frame, Eevee + rayvolume with the joint ray-volume (JOINT), with the paper's translucent
+slices (SLICES: the larger volume keeps its ray-volume, the other is drawn as slices in it) and
+Eevee's own volumetrics; the interpenetrating pair also with separate ray-volumes (SEPARATE, what
+the add-on did before issue 6). Materials are shared between tests where possible
 (software OpenGL compiles every new shader for tens of seconds).
 """
 import time
 
 import bpy
 import numpy as np
+import pytest
 
 import scenes as S
-from addon.blender import names, scene_setup, volume_update
+from addon.blender import names, scene_setup, volume_slices, volume_update
 
 MIN_PSNR = 38.0
 W, H = 128, 72
 
 
-def _render_all(scene, tmp_path, label, methods=("JOINT", "SEPARATE")):
+def _slice_objects(scene):
+    return [o for o in scene.objects if volume_slices.GUEST_KEY in o]
+
+
+def _render_all(scene, tmp_path, label, methods=("JOINT", "SEPARATE", "SLICES")):
     """-> {name: image}; prints PSNR vs Cycles for every method and Eevee's own volumetrics."""
     t = [time.perf_counter()]
     S.render_settings(scene, "CYCLES", samples=64, width=W, height=H)
@@ -34,6 +40,7 @@ def _render_all(scene, tmp_path, label, methods=("JOINT", "SEPARATE")):
         assert bpy.ops.rayvolume.setup() == {"FINISHED"}
         out[method] = S.render_exr(scene, tmp_path / f"eevee_{method.lower()}.exr")
         out[method + "_groups"] = len(scene_setup.hulls(scene))
+        out[method + "_slices"] = [(o[volume_slices.HOST_KEY], o[volume_slices.GUEST_KEY]) for o in _slice_objects(scene)]
         bpy.ops.rayvolume.remove()
         t.append(time.perf_counter())
     print("\nrender seconds (cycles, eevee own, " + ", ".join(methods).lower() + "): "
@@ -67,10 +74,13 @@ def test_two_interpenetrating_volumes_with_a_mesh_through_both(addon_on, tmp_pat
     scene = bpy.context.scene
     r = _render_all(scene, tmp_path, "two interpenetrating volumes + card")
     assert r["JOINT_groups"] == 1 and r["SEPARATE_groups"] == 2
+    assert r["SLICES_groups"] == 1 and r["SLICES_slices"] == [("CloudA", "CloudB")]   # A the larger box
+    assert r["JOINT_slices"] == r["SEPARATE_slices"] == []
     p = r["psnr"]
-    assert p["JOINT"] >= MIN_PSNR
-    assert p["JOINT"] > p["eevee_own"]
-    assert p["JOINT"] > p["SEPARATE"]
+    for method in ("JOINT", "SLICES"):
+        assert p[method] >= MIN_PSNR
+        assert p[method] > p["eevee_own"]
+        assert p[method] > p["SEPARATE"]
 
 
 def test_two_separate_volumes_along_one_line_of_sight(addon_on, tmp_path):
@@ -121,11 +131,13 @@ def test_small_dense_volume_inside_a_large_thin_one(addon_on, tmp_path):
     S.volume_object(small, name="CloudB", material=S.fog_material("MatB", density=6.0, emission=(1.0, 0.6, 0.2),
                                                                      strength=4.0), location=(2.7, 2.5, 2.6))
     S.camera((9.0, -5.0, 5.0), (2.9, 2.9, 2.9), lens=45)
-    r = _render_all(scene, tmp_path, "small dense volume inside a large thin one", methods=("JOINT",))
+    r = _render_all(scene, tmp_path, "small dense volume inside a large thin one", methods=("JOINT", "SLICES"))
     assert r["JOINT_groups"] == 1
+    assert r["SLICES_groups"] == 1 and r["SLICES_slices"] == [("CloudA", "CloudB")]   # the small one sliced
     p = r["psnr"]
-    assert p["JOINT"] >= MIN_PSNR
-    assert p["JOINT"] > p["eevee_own"]
+    for method in ("JOINT", "SLICES"):
+        assert p[method] >= MIN_PSNR
+        assert p[method] > p["eevee_own"]
 
 
 def test_remove_restores_everything_with_several_volumes(addon_on, tmp_path):
@@ -150,5 +162,73 @@ def test_remove_restores_everything_with_several_volumes(addon_on, tmp_path):
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     assert scene_snapshot() == once                                # idempotent
     scene.frame_set(2)                                             # per-frame path on a joint group
+    bpy.ops.rayvolume.remove()
+    assert scene_snapshot() == before
+
+
+def test_slices_follow_the_camera_switch_methods_and_remove(addon_on, tmp_path):
+    """SLICES without rendering: the slices are made at Set Up and only rewritten per frame (no
+    datablock created in a handler), follow the camera, are hidden from Cycles renders, refuse to
+    bake; Set Up again with another method leaves no stale parts; remove() restores the scene."""
+    from test_setup_remove import scene_snapshot
+    scene = bpy.context.scene
+    two_interpenetrating(tmp_path)
+    cam = scene.camera
+    cam.keyframe_insert("location", frame=1)
+    cam.location = (5.5, -4.0, 4.2)
+    cam.keyframe_insert("location", frame=2)
+    scene.frame_set(1)
+    before = scene_snapshot()
+    scene.rayvolume.overlap_method = "SLICES"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert [h.name for h in scene_setup.hulls(scene)] == ["RV_hull_CloudA"]
+    sl = bpy.data.objects["RV_slices_CloudB"]
+    assert bpy.data.materials["Card"].node_tree.nodes[names.PREFIX + "composite"].node_tree.name \
+        == "RV_composite_CloudA"
+    for name in ("CloudA", "CloudB"):                      # Eevee's volumetrics skip both
+        assert names.WRAP_KEY in bpy.data.objects[name].data.materials[0]
+    co1 = np.empty(len(sl.data.vertices) * 3, np.float32)
+    sl.data.vertices.foreach_get("co", co1)
+    counts = {k: len(getattr(bpy.data, k)) for k in ("objects", "meshes", "materials", "images", "node_groups")}
+    n0 = volume_slices.update_count
+    scene.frame_set(2)                                     # the camera moved: new slices
+    assert volume_slices.update_count == n0 + 1
+    co2 = np.empty_like(co1)
+    sl.data.vertices.foreach_get("co", co2)
+    assert not np.allclose(co1, co2)
+    assert {k: len(getattr(bpy.data, k)) for k in counts} == counts
+    # the slices stand on planes facing the camera, inside B's box
+    st = volume_slices.last_stats["CloudB"]
+    assert 20 <= st["slices"] <= 200
+    fwd = -np.array(cam.matrix_world.col[2][:3])
+    pts = (co2.reshape(-1, 3) + np.array(sl.matrix_world.translation))[: 12 * st["slices"]].reshape(st["slices"], 12, 3)
+    depth = pts @ fwd
+    assert np.allclose(depth, depth[:, :1], atol=1e-4) and np.all(np.diff(depth[:, 0]) < 0)   # far first
+    # Cycles renders the volumes themselves: the render_pre handler hides the slices from it.
+    from addon.blender import handlers
+    scene.render.engine = "CYCLES"
+    handlers.on_render_pre(scene)
+    assert sl.hide_render
+    S.render_settings(scene, "BLENDER_EEVEE")
+    handlers.on_render_pre(scene)
+    assert not sl.hide_render
+    with pytest.raises(RuntimeError, match="CloudB: drawn as translucent slices.*cannot be baked"):
+        bpy.ops.rayvolume.bake(directory=str(tmp_path / "bake"))     # an ERROR report raises here
+    # Set Up again with the other methods: no slices left over, the card follows the composite.
+    scene.rayvolume.overlap_method = "SEPARATE"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert sorted(h.name for h in scene_setup.hulls(scene)) == ["RV_hull_CloudA", "RV_hull_CloudB"]
+    assert _slice_objects(scene) == [] and bpy.data.images.get("RV_medium_CloudB") is None
+    scene.rayvolume.overlap_method = "JOINT"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert [h.name for h in scene_setup.hulls(scene)] == ["RV_hull_CloudA"]
+    assert bpy.data.objects.get("RV_hull_CloudB") is None
+    scene.rayvolume.overlap_method = "SLICES"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    once = scene_snapshot()
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert scene_snapshot() == once                        # idempotent
+    assert bpy.data.materials["Card"].node_tree.nodes[names.PREFIX + "composite"].node_tree.name \
+        == "RV_composite_CloudA"
     bpy.ops.rayvolume.remove()
     assert scene_snapshot() == before
