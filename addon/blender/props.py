@@ -39,9 +39,10 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
         description="Build the ray-volume on a coarser grid (voxels per axis x this): 0.5 builds 1/8 of the voxels")
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
-    # Joint by default: measured against Cycles it beats separate builds on every overlap scene
-    # (README, "Volumes in volumes").
-    overlap_method: EnumProperty(name="Overlapping Volumes", default="JOINT", items=[
+    # Slices by default: measured against Cycles they beat the joint ray-volume on both overlap test
+    # scenes (46.5 / 52.0 dB against 43.5 / 48.1) at a twentieth of its frame time; the joint grid
+    # is what a bake needs (README, "Several volumes, volumes in volumes").
+    overlap_method: EnumProperty(name="Overlapping Volumes", default="SLICES", items=[
         ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
         ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other"),
         ("SLICES", "Translucent Slices", "The paper's scheme: the largest volume of a group keeps its ray-volume, "
