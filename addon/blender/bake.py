@@ -95,13 +95,18 @@ def _switch_to_sequence(src, image_kind, sampler_kind, folder, start, end):
             n.image_user.use_auto_refresh = True
 
 
+def sliced_volumes(scene):
+    """Names of the volumes drawn as translucent slices (Overlapping Volumes: SLICES)."""
+    return sorted(o[volume_slices.GUEST_KEY] for o in scene.objects
+                  if names.tagged(o) and volume_slices.GUEST_KEY in o)
+
+
 def bake(context, start, end, folder):
     scene = context.scene
     folder = bpy.path.abspath(folder)
     os.makedirs(folder, exist_ok=True)
     hulls = scene_setup.hulls(scene)
-    sliced = sorted(o[volume_slices.GUEST_KEY] for o in scene.objects
-                    if names.tagged(o) and volume_slices.GUEST_KEY in o)
+    sliced = sliced_volumes(scene)
     if sliced:
         # The slices are regenerated from the camera every frame: a baked file (no Python) would
         # keep one frame's slices. The joint ray-volume bakes like any other.

@@ -62,6 +62,16 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
             _report_all(self, reports)
             if not scene.rayvolume.is_setup:
                 return {"CANCELLED"}
+        sliced = bake.sliced_volumes(scene)
+        if sliced:
+            # Slices follow the camera every frame, so a file without Python could not replay them:
+            # the overlapping volumes are set up again as one joint ray-volume, which bakes.
+            scene.rayvolume.overlap_method = "JOINT"
+            reports = scene_setup.setup(scene, context.evaluated_depsgraph_get())
+            _report_all(self, reports)
+            self.report({"WARNING"}, f"bake: {', '.join(sliced)} drawn as translucent slices, which follow the "
+                                     "camera and cannot be baked; set up again as a joint ray-volume "
+                                     "(Overlapping Volumes: Joint Ray-Volume) for the bake")
         try:
             written = bake.bake(context, start, end, folder)
         except (OSError, RuntimeError) as e:

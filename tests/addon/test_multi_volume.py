@@ -9,6 +9,7 @@ Eevee's own volumetrics; the interpenetrating pair also with separate ray-volume
 the add-on did before issue 6). Materials are shared between tests where possible
 (software OpenGL compiles every new shader for tens of seconds).
 """
+import os
 import time
 
 import bpy
@@ -166,6 +167,21 @@ def test_remove_restores_everything_with_several_volumes(addon_on, tmp_path):
     assert scene_snapshot() == before
 
 
+def test_bake_with_slices_bakes_the_joint_ray_volume(addon_on, tmp_path):
+    """Slices cannot be baked (they follow the camera): Bake sets the group up again as one joint
+    ray-volume, says so, and bakes that."""
+    scene = bpy.context.scene
+    two_interpenetrating(tmp_path)
+    scene.rayvolume.overlap_method = "SLICES"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert _slice_objects(scene)
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=1, directory=str(tmp_path / "bake")) == {"FINISHED"}
+    assert scene.rayvolume.overlap_method == "JOINT" and _slice_objects(scene) == []
+    assert [h.name for h in scene_setup.hulls(scene)] == ["RV_hull_CloudA"]
+    assert any(f.endswith(".exr") and "CloudA" in f for f in os.listdir(tmp_path / "bake"))
+    bpy.ops.rayvolume.remove()
+
+
 def test_slices_follow_the_camera_switch_methods_and_remove(addon_on, tmp_path):
     """SLICES without rendering: the slices are made at Set Up and only rewritten per frame (no
     datablock created in a handler), follow the camera, are hidden from Cycles renders, refuse to
@@ -212,8 +228,9 @@ def test_slices_follow_the_camera_switch_methods_and_remove(addon_on, tmp_path):
     S.render_settings(scene, "BLENDER_EEVEE")
     handlers.on_render_pre(scene)
     assert not sl.hide_render
+    from addon.blender import bake
     with pytest.raises(RuntimeError, match="CloudB: drawn as translucent slices.*cannot be baked"):
-        bpy.ops.rayvolume.bake(directory=str(tmp_path / "bake"))     # an ERROR report raises here
+        bake.bake(bpy.context, 1, 1, str(tmp_path / "bake"))        # the operator switches to joint first
     # Set Up again with the other methods: no slices left over, the card follows the composite.
     scene.rayvolume.overlap_method = "SEPARATE"
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
