@@ -209,7 +209,8 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         n0[i] = (float)(2.0 * wo_ + ooc);
         na[i] = (float)(2.0 * wa_ + eoa);
         nb[i] = (float)(2.0 * wb_ + eob);
-        irv2[i] = (float)(1.0 / (rv[i] * rv[i]));
+        float rf = (float)rv[i];
+        irv2[i] = 1.0f / (rf * rf);      /* 0 beyond 1e19 voxels: the shift is then linear in num */
         rvf[i] = (float)rv[i];
         dsf[i] = (float)(rv[i] - rp[i]);
         /* the whole 4x4 block (which holds the triangle) inside the face's ranges */
