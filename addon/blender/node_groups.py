@@ -178,6 +178,20 @@ def set_constants(sampler, composite, layout, object_to_array):
             off.default_value = float(object_to_array[r][3])
 
 
+def write_image(image, pixels):
+    """pixels (height, width, 4) float32 C-contiguous -> the image, resized first if needed.
+    A generated image (all the add-on's are) is re-made at the new size: scale() would also
+    resample the old pixels, about ten times slower, only for them to be overwritten."""
+    height, width = pixels.shape[:2]
+    if tuple(image.size) != (width, height):
+        if image.source == "GENERATED":
+            image.generated_width, image.generated_height = width, height
+        if tuple(image.size) != (width, height):
+            image.scale(width, height)
+    image.pixels.foreach_set(pixels.reshape(-1))    # float32, contiguous: foreach_set's fast path
+    image.update()
+
+
 # -- composite -------------------------------------------------------------------------------------
 def composite_frame(group, sampler, volume_object):
     """The part every composite group shares: the interface (shader and surface transmittance in,

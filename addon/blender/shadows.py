@@ -141,11 +141,7 @@ def write(obj, obj_matrix_world, a2w=None):
         return
     layout = atlas.layout_for(t.shape)
     if _written.get(obj.name) != key:
-        pixels = atlas.pack(np.repeat(t[..., None], 3, axis=-1), t, layout)
-        if tuple(image.size) != (layout.width, layout.height):
-            image.scale(layout.width, layout.height)
-        image.pixels.foreach_set(pixels.ravel())
-        image.update()
+        node_groups.write_image(image, atlas.pack(np.broadcast_to(t[..., None], t.shape + (3,)), t, layout))
         _written[obj.name] = key
     o2a = np.linalg.inv(np.linalg.inv(camera_math.as_matrix(obj_matrix_world)) @ a2w)
     node_groups.set_constants(sampler, group, layout, o2a)

@@ -263,14 +263,10 @@ def finish(obj, hull, image, sampler, color, trans, shape, a2o, key, scene=None,
     trans_rgb = trans if trans.ndim == 4 else trans[..., None]
     if trans.ndim == 4:
         trans = trans @ material_eval.LUMINANCE.astype(np.float32)
-    for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, np.ones_like(trans)))):
+    for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, 1.0))):
         if img is None:
             continue
-        pixels = atlas.pack(np.broadcast_to(c, color.shape), t, layout)
-        if tuple(img.size) != (layout.width, layout.height):
-            img.scale(layout.width, layout.height)
-        img.pixels.foreach_set(pixels.ravel())
-        img.update()
+        node_groups.write_image(img, atlas.pack(np.broadcast_to(c, color.shape), t, layout))
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))

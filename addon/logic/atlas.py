@@ -51,23 +51,34 @@ def layout_for(shape):
     return best[1]
 
 
-def pack(color, transmittance, layout):
-    """(nx,ny,nz,3) colour + (nx,ny,nz) transmittance -> (height, width, 4) float32 RGBA atlas."""
+def pack(color, transmittance, layout, out=None):
+    """(nx,ny,nz,3) colour + (nx,ny,nz) transmittance -> (height, width, 4) float32 RGBA atlas.
+
+    transmittance may be a number (the same everywhere). out: a (height, width, 4) float32
+    C-contiguous array to pack into (reused from frame to frame: no new buffer to fault in).
+    Channel by channel: numpy's copies into a length-4 last axis run several times slower."""
     nx, ny, nz, cols = layout.nx, layout.ny, layout.nz, layout.cols
-    out = np.empty((layout.rows, ny, cols, nz, 4), dtype=np.float32)
-    view = out.transpose(0, 2, 1, 3, 4)            # (row, col, j, k, c)
+    shape = (layout.height, layout.width, 4)
+    if out is None or out.shape != shape or out.dtype != np.float32 or not out.flags.c_contiguous:
+        out = np.empty(shape, dtype=np.float32)
+    view = out.reshape(layout.rows, ny, cols, nz, 4).transpose(0, 2, 1, 3, 4)   # (row, col, j, k, c)
+    color = np.asarray(color)
+    t = np.asarray(transmittance, dtype=np.float32)
     full = nx // cols
     n = full * cols
     if full:
-        view[:full, :, :, :, :3] = color[:n].reshape(full, cols, ny, nz, 3)
-        view[:full, :, :, :, 3] = transmittance[:n].reshape(full, cols, ny, nz)
+        src = color[:n].reshape(full, cols, ny, nz, 3)
+        for ch in range(3):
+            view[:full, :, :, :, ch] = src[..., ch]
+        view[:full, :, :, :, 3] = t if t.ndim == 0 else t[:n].reshape(full, cols, ny, nz)
     rem = nx - n
     if rem:
-        view[full, :rem, :, :, :3] = color[n:]
-        view[full, :rem, :, :, 3] = transmittance[n:]
+        for ch in range(3):
+            view[full, :rem, :, :, ch] = color[n:, ..., ch]
+        view[full, :rem, :, :, 3] = t if t.ndim == 0 else t[n:]
         view[full, rem:, :, :, :3] = 0.0    # unused tiles: empty, fully transparent medium
         view[full, rem:, :, :, 3] = 1.0
-    return out.reshape(layout.height, layout.width, 4)
+    return out
 
 
 def tile_origin(i, layout):

@@ -72,8 +72,46 @@ def _to_float(kind, v):
 
 def _to_color(kind, v):
     if kind == "float":
-        return np.repeat(np.asarray(v, dtype=np.float64)[..., None], 3, axis=-1)
+        # Grey: the three channels as one broadcast view (not copied; `lazy` keeps it unexpanded).
+        v = np.asarray(v) if isinstance(v, np.ndarray) and v.dtype == np.float32 else np.asarray(v, np.float64)
+        return np.broadcast_to(v[..., None], v.shape + (3,))
     return v
+
+
+def _is_zero(x):
+    """An all-zero broadcast (the empty shader part `shader()` makes): adding it changes nothing."""
+    return isinstance(x, np.ndarray) and not any(x.strides) and x.size > 0 and x.flat[0] == 0
+
+
+def _clamped(x, shape):
+    """max(x, 0) as a new C-contiguous float32 array of `shape` (x broadcasts to it). A value
+    constant over the grid (all strides 0) is filled, not computed per voxel."""
+    x = np.broadcast_to(x, shape)
+    if not any(x.strides):
+        v = np.maximum(np.float32(x.flat[0]), np.float32(0.0))
+        return np.zeros(shape, np.float32) if v == 0 else np.full(shape, v, np.float32)
+    out = np.empty(shape, np.float32)
+    np.maximum(x, np.float32(0.0), out=out)
+    return out
+
+
+def _clamped_rgb(x, full):
+    """max(x, 0) as a new C-contiguous float32 (..., 3) array, channel by channel: numpy's
+    loops over a length-3 last axis (broadcasts into it) run several times slower."""
+    x = np.broadcast_to(x, full)
+    if x.flags.c_contiguous or not any(x.strides):
+        return _clamped(x, full)
+    if x.strides[-1] == 0:      # grey: once per voxel, copied into the three channels
+        g = x[..., 0]
+        out = np.empty(full, np.float32)
+        np.maximum(g, np.float32(0.0), out=out[..., 0])
+        out[..., 1] = out[..., 0]
+        out[..., 2] = out[..., 0]
+        return out
+    out = np.empty(full, np.float32)
+    for ch in range(3):
+        np.maximum(x[..., ch], np.float32(0.0), out=out[..., ch])
+    return out
 
 
 _MATH = {
@@ -164,8 +202,13 @@ class _Evaluator:
         c = np.asarray(colour, dtype=np.float32).reshape(-1)[:3]
         f = np.asarray(field, dtype=np.float32)
         if c[0] == c[1] == c[2]:
-            return f * c[0]
-        return f[..., None] * c
+            return f if c[0] == 1 else f * c[0]
+        if f.ndim == 0:
+            return f * c
+        out = np.empty(f.shape + (3,), np.float32)     # channel by channel (see _clamped_rgb)
+        for ch in range(3):
+            np.multiply(f, c[ch], out=out[..., ch])
+        return out
 
     def lazy(self, fn, x, y):
         """fn(x, y) on (..., 3) arrays, keeping channel-broadcast (grey) arrays unexpanded."""
@@ -210,6 +253,11 @@ class _Evaluator:
             if fn is None:
                 self.warn(f"node '{name}': Math operation {op} not supported, read as its first input")
                 r = a
+            elif op in ("MULTIPLY", "DIVIDE") and np.ndim(b) == 0 and b == 1 \
+                    or op in ("ADD", "SUBTRACT") and np.ndim(b) == 0 and b == 0:
+                r = np.asarray(a, np.float32)      # x * 1, x / 1, x + 0, x - 0: no pass over the grid
+            elif op in ("MULTIPLY", "ADD") and np.ndim(a) == 0 and a == (1 if op == "MULTIPLY" else 0):
+                r = np.asarray(b, np.float32)
             else:
                 r = fn(*(np.asarray(x, np.float32) for x in (a, b, c)))
             if p.get("use_clamp"):
@@ -236,6 +284,8 @@ class _Evaluator:
         if t == "ShaderNodeEmission":
             col = V(name, "Color", "color", np.ones(3))
             s = V(name, "Strength", "float", 1.0)
+            if np.ndim(col) == 1:       # one colour: scaled per channel, grey stays one channel
+                return self.shader(0.0, self.tinted(col, s))
             return self.shader(0.0, np.asarray(col) * np.asarray(s)[..., None])
         if t == "ShaderNodeVolumePrincipled":
             return self._principled(name)
@@ -244,7 +294,8 @@ class _Evaluator:
             b = self.input(name, "Shader_001", "shader")
             z = self.shader()[1]
             a, b = a or z, b or z
-            return "shader", tuple(self.lazy(np.add, x, y) for x, y in zip(a, b))
+            return "shader", tuple(x if _is_zero(y) else y if _is_zero(x) else self.lazy(np.add, x, y)
+                                   for x, y in zip(a, b))
         if t == "ShaderNodeMixShader":
             f = np.clip(V(name, "Fac", "float", 0.5), 0.0, 1.0)
             f = np.asarray(f)[..., None]
@@ -286,7 +337,13 @@ class _Evaluator:
             sca = np.maximum(scatter, 0.0) * np.asarray(dens)[..., None]
         self.phase(name, sca)
         es = np.maximum(V(name, "Emission Strength", "float", 0.0), 0.0)
-        emi = np.asarray(es)[..., None] * np.asarray(V(name, "Emission Color", "color", np.ones(3)))
+        ecol = V(name, "Emission Color", "color", np.ones(3))
+        if np.ndim(ecol) == 1:
+            emi = self.tinted(ecol, es)
+            if np.ndim(emi) == len(self.shape):     # grey field: one channel, broadcast to three
+                emi = emi[..., None]
+        else:
+            emi = np.asarray(es)[..., None] * np.asarray(ecol)
         bi = np.asarray(V(name, "Blackbody Intensity", "float", 0.0), np.float64)
         if np.any(bi > 1e-3):
             temp = np.asarray(V(name, "Temperature", "float", 1000.0), np.float64)
@@ -343,25 +400,29 @@ def evaluate_media(desc, grids, shape, rgb=False):
         sca = np.zeros(tuple(shape) + (3,))
     else:
         ext_rgb, emi, sca = v
-    full = tuple(shape) + (3,)
+    shape = tuple(shape)
+    full = shape + (3,)
+    # Clamped at 0 into new float32 arrays (never the grids themselves); grey parts (a channel
+    # stride of 0, by construction) are computed once per voxel, constant ones only filled.
     ext_rgb = np.broadcast_to(np.asarray(ext_rgb, dtype=np.float32), full)
-    emi = np.maximum(np.broadcast_to(np.asarray(emi, dtype=np.float32), full), np.float32(0.0))
+    emi = _clamped_rgb(np.asarray(emi, dtype=np.float32), full)
     if ext_rgb.strides[-1] == 0:      # grey by construction: no per-channel check needed
-        ext = np.maximum(ext_rgb[..., 0], np.float32(0.0))
+        ext = _clamped(ext_rgb[..., 0], shape)
         coloured = False
     else:
-        ext_rgb = np.maximum(ext_rgb, np.float32(0.0))
+        ext_rgb = _clamped_rgb(ext_rgb, full)
         r, g, b = ext_rgb[..., 0], ext_rgb[..., 1], ext_rgb[..., 2]
         coloured = not (np.array_equal(r, g) and np.array_equal(g, b))
-        ext = (ext_rgb if rgb else ext_rgb @ LUMINANCE.astype(np.float32)) if coloured else r
+        ext = (ext_rgb if rgb else ext_rgb @ LUMINANCE.astype(np.float32)) if coloured else np.ascontiguousarray(r)
     if coloured and not rgb:
         ev.warn("coloured absorption is approximated by its grey (luminance) value")
-    sca = np.maximum(np.broadcast_to(np.asarray(sca, dtype=np.float32), full), np.float32(0.0))
-    if sca.strides[-1] == 0 or (np.array_equal(sca[..., 0], sca[..., 1])
-                                and np.array_equal(sca[..., 1], sca[..., 2])):
-        sca = np.ascontiguousarray(sca[..., 0])       # grey: one channel
+    sca = np.broadcast_to(np.asarray(sca, dtype=np.float32), full)
+    if sca.strides[-1] == 0:
+        sca = _clamped(sca[..., 0], shape)      # grey: one channel
     else:
-        sca = np.ascontiguousarray(sca)
+        sca = _clamped_rgb(sca, full)
+        if np.array_equal(sca[..., 0], sca[..., 1]) and np.array_equal(sca[..., 1], sca[..., 2]):
+            sca = np.ascontiguousarray(sca[..., 0])
     # Several scattering closures: one HG lobe with their weighted mean anisotropy.
     wsum = sum(w for _, w in ev.phases)
     g = sum(g * w for g, w in ev.phases) / wsum if wsum > 0 else 0.0

@@ -1,12 +1,16 @@
 """Per-frame cost outside the core, 128^3 volume (a benchmark script, not a test).
 
-    .venv/bin/python tests/addon/bench_addon.py
+    .venv/bin/python tests/addon/bench_addon.py [rounds]
 
-Prints, per frame of a 2-file VDB sequence with a moving camera: reading (grids + material
-evaluation), core (linear build, no culling), upload (atlas packing + image + node values), and
-the cost of an unchanged frame. Floor (issue 3): reading + upload <= core linear; unchanged < 5 ms.
+A 2-file VDB sequence (126^3 balls, box about 116^3 voxels) with a moving camera. Per build it
+prints reading (grids + material evaluation), core (linear build, no culling), upload (atlas
+packing + image + node values) and the whole frame's wall time; then camera-only moves (the
+material evaluation is reused: outside the core there is only the upload), and an unchanged
+frame. Floor (issue 3): reading + upload <= core linear, an unchanged frame < 5 ms. Timings on
+a shared machine are noisy: the summary takes the minimum ratio and the median per kind.
 """
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -21,7 +25,23 @@ import scenes as S  # noqa: E402
 from addon.blender import handlers  # noqa: E402
 
 
-def main():
+def _row(label, s, wall):
+    outside = s.time_read + s.time_upload
+    ratio = outside / max(s.time_core, 1e-9)
+    print(f"{label:<14} reading {s.time_read * 1e3:6.1f} ms  core {s.time_core * 1e3:6.1f} ms  "
+          f"upload {s.time_upload * 1e3:6.1f} ms  -> outside core {ratio:.2f}x core  "
+          f"(frame {wall * 1e3:6.1f} ms, {s.voxels_built} voxels)")
+    return ratio, s.time_read, s.time_core, s.time_upload
+
+
+def _summary(kind, rows):
+    r = list(zip(*rows))
+    print(f"{kind:<12} min ratio {min(r[0]):.2f}x, median {statistics.median(r[0]):.2f}x  "
+          f"(median reading {statistics.median(r[1]) * 1e3:.1f} ms, core {statistics.median(r[2]) * 1e3:.1f} ms, "
+          f"upload {statistics.median(r[3]) * 1e3:.1f} ms; {len(rows)} builds)")
+
+
+def main(rounds=4):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon.register()
     tmp = tempfile.mkdtemp(prefix="rv_bench_")
@@ -40,17 +60,31 @@ def main():
     scene.frame_set(1)
     bpy.ops.rayvolume.setup()
     s = scene.rayvolume
-    for f in (2, 1, 2):
-        scene.frame_set(f)
-        outside = s.time_read + s.time_upload
-        print(f"frame {f}: reading {s.time_read * 1e3:6.1f} ms  core {s.time_core * 1e3:6.1f} ms  "
-              f"upload {s.time_upload * 1e3:6.1f} ms  -> outside core {outside / max(s.time_core, 1e-9):.2f}x core "
-              f"({s.voxels_built} voxels)")
-    t = time.perf_counter()
-    handlers.update_scene(scene, bpy.context.evaluated_depsgraph_get())
-    print(f"unchanged frame: {(time.perf_counter() - t) * 1e3:.2f} ms")
+    scene.frame_set(2)      # the first read of a file is slower (disk cache): not counted
+    frames, moves = [], []
+    for _ in range(rounds):
+        for f in (1, 2):
+            t = time.perf_counter()
+            scene.frame_set(f)
+            frames.append(_row(f"frame {f}:", s, time.perf_counter() - t))
+    cam.animation_data_clear()      # camera-only moves: same grids, same material
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for i in range(2 * rounds):
+        cam.location.x += 0.05
+        bpy.context.view_layer.update()
+        t = time.perf_counter()
+        handlers.update_scene(scene, depsgraph)
+        moves.append(_row(f"camera move {i + 1}:", s, time.perf_counter() - t))
+    unchanged = []
+    for _ in range(5):
+        t = time.perf_counter()
+        handlers.update_scene(scene, depsgraph)
+        unchanged.append(time.perf_counter() - t)
+    _summary("new frame:", frames)
+    _summary("camera move:", moves)
+    print(f"unchanged frame: {min(unchanged) * 1e3:.2f} ms (median {statistics.median(unchanged) * 1e3:.2f} ms)")
     addon.unregister()
 
 
 if __name__ == "__main__":
-    main()
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 4)
