@@ -266,7 +266,7 @@ def finish(obj, hull, image, sampler, color, trans, shape, a2o, key, scene=None,
     for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, 1.0))):
         if img is None:
             continue
-        node_groups.write_image(img, atlas.pack(np.broadcast_to(c, color.shape), t, layout))
+        node_groups.write_image(img, core_call.pack_atlas(np.broadcast_to(c, color.shape), t, layout))
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))

@@ -70,9 +70,9 @@ def main(rounds=4):
     cam.animation_data_clear()      # camera-only moves: same grids, same material
     depsgraph = bpy.context.evaluated_depsgraph_get()
     for i in range(2 * rounds):
-        cam.location.x += 0.05
-        bpy.context.view_layer.update()
         t = time.perf_counter()
+        cam.location.x += 0.05
+        bpy.context.view_layer.update()     # the depsgraph handler rebuilds (as in the viewport)
         handlers.update_scene(scene, depsgraph)
         moves.append(_row(f"camera move {i + 1}:", s, time.perf_counter() - t))
     unchanged = []

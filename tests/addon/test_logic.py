@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from addon.logic import atlas, blackbody, camera_math, material_eval
+from addon.logic import atlas, blackbody, camera_math, core_call, material_eval
 
 
 def rot(axis, angle):
@@ -72,6 +72,30 @@ def test_atlas_sampling_is_trilinear_and_seam_free(shape):
                 ref += w[:, None] * rgba[idx[:, 0], idx[:, 1], idx[:, 2]]
     assert np.allclose(c, ref[:, :3], atol=1e-6)
     assert np.allclose(t, ref[:, 3], atol=1e-6)
+
+
+@pytest.mark.parametrize("shape", [(5, 4, 7), (1, 3, 2), (6, 6, 1), (3, 8, 17), (13, 6, 2)])
+def test_atlas_packing_in_the_core_matches_numpy(shape):
+    """core_call.pack_atlas (one C pass) writes the same texels as atlas.pack, unused tiles
+    included, also into a reused buffer and with one transmittance for every voxel."""
+    import rayvolume_core
+    assert hasattr(rayvolume_core._core, "_pack_atlas")     # the C path is the one tested here
+    rng = np.random.default_rng(2)
+    color = rng.random(shape + (3,), dtype=np.float32)
+    trans = rng.random(shape, dtype=np.float32)
+    lay = atlas.layout_for(shape)
+    ref = atlas.pack(color, trans, lay)
+    buf = np.full((lay.height, lay.width, 4), 7.0, np.float32)
+    assert core_call.pack_atlas(color, trans, lay, out=buf) is buf
+    assert np.array_equal(buf, ref)
+    assert np.array_equal(core_call.pack_atlas(color, 1.0, lay), atlas.pack(color, np.ones(shape, np.float32), lay))
+    c, t = atlas.unpack(buf, lay)
+    assert np.array_equal(c, color) and np.array_equal(t, trans)
+    # Not C-contiguous (a broadcast grey colour): the numpy path, same result.
+    grey = np.broadcast_to(trans[..., None], shape + (3,))
+    assert np.array_equal(core_call.pack_atlas(grey, trans, lay), atlas.pack(grey, trans, lay))
+    with pytest.raises(ValueError):
+        rayvolume_core._core._pack_atlas(color, trans, buf[1:], lay.cols, 1.0)
 
 
 def test_atlas_outside_is_empty():
@@ -188,3 +212,36 @@ def test_mix_shader_weights():
                                                 "Shader_001": link("E", "Emission")}),
     })
     assert np.allclose(ext, 1.5) and np.allclose(emi, 1.0)
+
+
+@pytest.mark.parametrize("colour", [[0.6, 0.5, 0.4], [0.7, 0.7, 0.7]])
+def test_emission_from_a_field_grey_and_coloured(colour):
+    """The per-channel (coloured) and one-channel (grey) emission paths, Emission and Principled
+    (with blackbody on top of a varying strength), against the plain formula; outputs are new
+    C-contiguous float32 arrays, never the grid itself (x * 1 is not copied on the way)."""
+    signed = DENS - 0.5                     # negative parts: clamped to 0 at the end
+    (ext, emi, col, warn), _ = run({
+        "Attr": node("ShaderNodeAttribute", attribute_name="density"),
+        "One": node("ShaderNodeMath", {"Value": link("Attr", "Fac"), "Value_001": val(1.0)}, operation="MULTIPLY"),
+        "Abs": node("ShaderNodeVolumeAbsorption", {"Color": val([0, 0, 0, 1]), "Density": link("One", "Value")}),
+        "Em": node("ShaderNodeEmission", {"Color": val(colour + [1]), "Strength": link("One", "Value")}),
+        "Shader": node("ShaderNodeAddShader", {"Shader": link("Abs", "Volume"), "Shader_001": link("Em", "Emission")}),
+    }, grids={"density": signed})
+    assert np.array_equal(ext, np.maximum(signed, 0))
+    assert np.allclose(emi, np.maximum(signed[..., None] * np.float32(colour), 0), rtol=1e-6, atol=0)
+    for a in (ext, emi):
+        assert a.dtype == np.float32 and a.flags.c_contiguous and not np.shares_memory(a, signed)
+    principled = {"Color": val([0, 0, 0, 1]), "Density": val(1.0), "Density Attribute": val("density"),
+                  "Emission Color": val(colour + [1]), "Temperature": val(1.0),
+                  "Temperature Attribute": val("temperature"), "Blackbody Tint": val([1, 1, 0, 1])}
+    grids = {"density": DENS, "temperature": TEMP, "s": signed}     # (no blue: 1500 K's is negative)
+    strength = {"Attr": node("ShaderNodeAttribute", attribute_name="s")}
+
+    def emission(**inputs):
+        return run(dict(strength, Shader=node("ShaderNodeVolumePrincipled", dict(principled, **inputs))),
+                   grids=grids)[0][1]
+    both = emission(**{"Emission Strength": link("Attr", "Fac"), "Blackbody Intensity": val(1.0)})
+    light = emission(**{"Emission Strength": link("Attr", "Fac"), "Blackbody Intensity": val(0.0)})
+    fire = emission(**{"Emission Strength": val(0.0), "Blackbody Intensity": val(1.0)})
+    assert np.allclose(light, np.maximum(signed, 0)[..., None] * np.float32(colour), rtol=1e-6)
+    assert np.allclose(both, light + fire, rtol=1e-5)

@@ -433,8 +433,11 @@ static PyObject *py_cpu_count(PyObject *self, PyObject *noargs)
     return PyLong_FromLong(default_threads());
 }
 
+PyObject *rv_py_pack_atlas(PyObject *self, PyObject *args);   /* rv_atlas.c */
+
 static PyMethodDef methods[] = {
     {"_build", py_build, METH_VARARGS, build_doc},
+    {"_pack_atlas", rv_py_pack_atlas, METH_VARARGS, "Colour + transmittance -> RGBA atlas (rv_atlas.c)."},
     {"cpu_count", py_cpu_count, METH_NOARGS, "Threads used when threads=0."},
     {NULL, NULL, 0, NULL},
 };
