@@ -18,6 +18,8 @@ from . import grids_read, lights_update, material_read, mesh_index, names, node_
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
 _scaled_cache = {}  # volume object name -> (full-resolution extinction, new shape, resampled result)
+_pixels = {}        # image name -> flat float32 buffer the atlas is packed into (kept: a new 25 MB
+                    # array each frame costs its page faults, at times 100 ms on a busy machine)
 build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
 core_calls = 0      # of which reached the core (a volume wholly out of view does not)
 RGB_IMAGE = "transmittance"   # names.per_volume kind of the per-channel transmittance atlas
@@ -34,6 +36,20 @@ def forget(name=None):
             d.clear()
         else:
             d.pop(name, None)
+    if name is None:
+        _pixels.clear()
+    else:
+        for kind in ("atlas", RGB_IMAGE):
+            _pixels.pop(names.per_volume(kind, name), None)
+
+
+def _pixel_buffer(image_name, layout):
+    """A (height, width, 4) float32 view of the image's reused buffer, grown when too small."""
+    n = layout.height * layout.width * 4
+    buf = _pixels.get(image_name)
+    if buf is None or buf.size < n:
+        buf = _pixels[image_name] = np.empty(n, np.float32)
+    return buf[:n].reshape(layout.height, layout.width, 4)
 
 
 def volume_material(obj):
@@ -266,7 +282,8 @@ def finish(obj, hull, image, sampler, color, trans, shape, a2o, key, scene=None,
     for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, 1.0))):
         if img is None:
             continue
-        node_groups.write_image(img, core_call.pack_atlas(np.broadcast_to(c, color.shape), t, layout))
+        node_groups.write_image(img, core_call.pack_atlas(np.broadcast_to(c, color.shape), t, layout,
+                                                          out=_pixel_buffer(img.name, layout)))
     composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
