@@ -137,6 +137,7 @@ class _Evaluator:
         self.warnings = []
         self.zero = np.zeros(shape)
         self.phases = []            # (anisotropy, weight) of each scattering closure
+        self.owned = []             # (..., 3) arrays made here, seen by nobody outside
         self.scatter_seen = False
 
     def warn(self, text):
@@ -192,11 +193,10 @@ class _Evaluator:
             x = np.asarray(x, dtype=np.float32)
             if x.ndim == len(self.shape):      # a scalar field is grey
                 x = x[..., None]
-            return np.broadcast_to(x, full)
+            return x if x.shape == full else np.broadcast_to(x, full)
         return "shader", (as3(ext), as3(emi), as3(sca))
 
-    @staticmethod
-    def tinted(colour, field):
+    def tinted(self, colour, field):
         """colour (3,) times a scalar field; stays a scalar (grey) field when the colour is grey,
         so grey media never expand to three channels."""
         c = np.asarray(colour, dtype=np.float32).reshape(-1)[:3]
@@ -208,6 +208,7 @@ class _Evaluator:
         out = np.empty(f.shape + (3,), np.float32)     # channel by channel (see _clamped_rgb)
         for ch in range(3):
             np.multiply(f, c[ch], out=out[..., ch])
+        self.owned.append(out)
         return out
 
     def lazy(self, fn, x, y):
@@ -267,9 +268,12 @@ class _Evaluator:
             return "color", np.maximum(blackbody.normalised_rgb(V(name, "Temperature", "float", 1500.0)), 0.0)
         if t == "ShaderNodeVolumeAbsorption":
             col = V(name, "Color", "color", np.full(3, 0.8))
-            dens = np.maximum(V(name, "Density", "float", 1.0), 0.0)
+            dens = V(name, "Density", "float", 1.0)
             if np.ndim(col) == 1:
+                # (1 - col)^+ >= 0, so the final clamp of the extinction clamps the density too:
+                # max(c d, 0) = c max(d, 0); no pass of its own over the grid.
                 return self.shader(self.tinted(np.maximum(1.0 - col, 0.0), dens))
+            dens = np.maximum(dens, 0.0)
             return self.shader(np.maximum(1.0 - np.asarray(col), 0.0) * np.asarray(dens)[..., None])
         if t == "ShaderNodeVolumeScatter":
             self.scatter_seen = True
@@ -402,10 +406,14 @@ def evaluate_media(desc, grids, shape, rgb=False):
         ext_rgb, emi, sca = v
     shape = tuple(shape)
     full = shape + (3,)
-    # Clamped at 0 into new float32 arrays (never the grids themselves); grey parts (a channel
-    # stride of 0, by construction) are computed once per voxel, constant ones only filled.
+    # Clamped at 0 into new float32 arrays (never the grids themselves; in place where the
+    # evaluator made the array); grey parts (a channel stride of 0, by construction) are computed
+    # once per voxel, constant ones only filled.
+    if any(emi is a for a in ev.owned) and emi is not ext_rgb and emi is not sca:
+        np.maximum(emi, np.float32(0.0), out=emi)       # made by the evaluator, for this output only
+    else:
+        emi = _clamped_rgb(np.asarray(emi, dtype=np.float32), full)
     ext_rgb = np.broadcast_to(np.asarray(ext_rgb, dtype=np.float32), full)
-    emi = _clamped_rgb(np.asarray(emi, dtype=np.float32), full)
     if ext_rgb.strides[-1] == 0:      # grey by construction: no per-channel check needed
         ext = _clamped(ext_rgb[..., 0], shape)
         coloured = False
