@@ -254,9 +254,9 @@ class _Evaluator:
             if fn is None:
                 self.warn(f"node '{name}': Math operation {op} not supported, read as its first input")
                 r = a
-            elif op in ("MULTIPLY", "DIVIDE") and np.ndim(b) == 0 and b == 1 \
+            elif op == "MULTIPLY" and np.ndim(b) == 0 and b == 1 \
                     or op in ("ADD", "SUBTRACT") and np.ndim(b) == 0 and b == 0:
-                r = np.asarray(a, np.float32)      # x * 1, x / 1, x + 0, x - 0: no pass over the grid
+                r = np.asarray(a, np.float32)      # x * 1, x + 0, x - 0: no pass over the grid
             elif op in ("MULTIPLY", "ADD") and np.ndim(a) == 0 and a == (1 if op == "MULTIPLY" else 0):
                 r = np.asarray(b, np.float32)
             else:
@@ -398,10 +398,8 @@ def evaluate_media(desc, grids, shape, rgb=False):
     it is the luminance-weighted grey, with a warning. Grey media always come back (shape)."""
     ev = _Evaluator(desc, grids, tuple(shape))
     v = ev.input(desc["output"], "Volume", "shader")
-    if v is None:
-        ext_rgb = np.zeros(tuple(shape) + (3,))
-        emi = np.zeros(tuple(shape) + (3,))
-        sca = np.zeros(tuple(shape) + (3,))
+    if v is None:       # nothing linked: an empty medium (filled below, not computed)
+        ext_rgb = emi = sca = np.zeros((), np.float32)
     else:
         ext_rgb, emi, sca = v
     shape = tuple(shape)
