@@ -143,7 +143,10 @@ def read(obj, depsgraph, names):
         shape = tuple(int(x) for x in hi - lo + 1)
         arrays = {}
         for n, (_, channels, fill) in vdb.items():
-            arr = np.zeros(shape + ((3,) if channels == 3 else ()), dtype=np.float32)
+            # fill() writes every voxel of the box, background included (openvdb's copyToArray
+            # copies to dense, vdb_io's to_dense likewise): no zeroing pass first.
+            arr = np.empty(shape + ((3,) if channels == 3 else ()), dtype=np.float32) if channels \
+                else np.zeros(shape, dtype=np.float32)
             if channels:
                 fill(arr, lo)
             else:

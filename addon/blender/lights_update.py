@@ -155,7 +155,9 @@ def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, 
     lights, warn = scene_lights(scene, depsgraph)
     media, mkey = _media_for(obj, desc, data, data_key)
     sca = media["scattering"]
-    smax = float(np.max(sca)) if sca.size else 0.0
+    smax = media.get("scattering_max")
+    if smax is None:
+        smax = float(np.max(sca)) if sca.size else 0.0
     stats = last_stats[obj.name]
     if smax <= 0.0 or not lights:
         for li, _ in lights:

@@ -135,7 +135,6 @@ class _Evaluator:
         self.desc, self.grids, self.shape = desc, grids, shape
         self.memo = {}
         self.warnings = []
-        self.zero = np.zeros(shape)
         self.phases = []            # (anisotropy, weight) of each scattering closure
         self.owned = []             # (..., 3) arrays made here, seen by nobody outside
         self.scatter_seen = False
@@ -233,7 +232,7 @@ class _Evaluator:
         if t == "ShaderNodeAttribute":
             g = self.grid(p.get("attribute_name", ""), name)
             if g is None:
-                g = self.zero
+                g = np.zeros(self.shape, np.float32)
             if out == "Fac":
                 return "float", g if g.ndim == 3 else g @ LUMINANCE
             if out in ("Color", "Vector"):
@@ -391,7 +390,7 @@ def evaluate(desc, grids, shape, rgb=False):
 
 def evaluate_media(desc, grids, shape, rgb=False):
     """-> dict: extinction float32 (shape) or (shape+(3,)), emission float32 (shape+(3,)),
-    scattering, anisotropy, coloured, scatter_seen, warnings.
+    scattering, scattering_max (or None), anisotropy, coloured, scatter_seen, warnings.
 
     `coloured` says whether the RGB extinction differs between channels. Then, with rgb=True,
     extinction is returned per channel (the core gives RGB transmittance for it); with rgb=False
@@ -424,8 +423,12 @@ def evaluate_media(desc, grids, shape, rgb=False):
         ev.warn("coloured absorption is approximated by its grey (luminance) value")
     sca = np.broadcast_to(np.asarray(sca, dtype=np.float32), full)
     if sca.strides[-1] == 0:
-        sca = _clamped(sca[..., 0], shape)      # grey: one channel
+        sca = sca[..., 0]
+        # constant (no scattering, most often): its maximum is known without a pass over it
+        sca_max = float(np.maximum(sca.flat[0], 0)) if not any(sca.strides) else None
+        sca = _clamped(sca, shape)      # grey: one channel
     else:
+        sca_max = None
         sca = _clamped_rgb(sca, full)
         if np.array_equal(sca[..., 0], sca[..., 1]) and np.array_equal(sca[..., 1], sca[..., 2]):
             sca = np.ascontiguousarray(sca[..., 0])
@@ -437,4 +440,5 @@ def evaluate_media(desc, grids, shape, rgb=False):
     return {"extinction": np.ascontiguousarray(ext, dtype=np.float32),
             "emission": np.ascontiguousarray(emi, dtype=np.float32),
             "scattering": sca, "anisotropy": float(g), "coloured": coloured,
+            "scattering_max": sca_max,      # None: not known without a pass (lights_update makes it)
             "scatter_seen": ev.scatter_seen, "warnings": ev.warnings}

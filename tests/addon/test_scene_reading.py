@@ -71,6 +71,11 @@ def test_only_used_grids_are_read(addon_on, tmp_path):
     assert set(data["grids"]) == {"density"}
     # The array covers the active box plus one voxel of background on each side.
     assert data["shape"] == tuple(int(x) + 2 for x in S.active_dim(path, "density"))
+    # Every voxel written (the array is not zeroed first): the border is background, the sum is the grid's.
+    d = data["grids"]["density"]
+    inner = np.zeros(d.shape, bool)
+    inner[1:-1, 1:-1, 1:-1] = True
+    assert np.all(d[~inner] == 0) and np.isclose(d.sum(dtype=np.float64), grids["density"].sum(dtype=np.float64))
 
 
 def test_procedural_volume_through_evaluated_grids(addon_on, tmp_path):
