@@ -126,3 +126,21 @@ def test_exact_march_keeps_emission_proportional():
         for c, t in (rc.build_exact(ext, emi, eye=(0.0, 0.0, 0.0), index_to_world=m),
                      rc.build(ext, emi, eye=(0.0, 0.0, 0.0), index_to_world=m, interpolation="cubic")):
             np.testing.assert_allclose(c, s * (1 - t[..., None]), atol=5e-7 * float(s.max()), rtol=0)
+
+
+@pytest.mark.parametrize("interp, sub", METHODS)
+@pytest.mark.parametrize("view", [("direction", (1.0, 0.0, 6.4153e-07)), ("direction", (1.0, 0.0, 1e-3)),
+                                  ("eye", (-40.0, 0.0, 0.999999))])
+def test_proportional_emission_survives_dense_voxels_next_to_empty_ones(interp, sub, view):
+    """Found by the property test: an optical depth of ~1500 per voxel beside empty voxels, seen
+    nearly along the grid axis, interpolates the previous slice with a weight within 1e-6 of 1; a
+    lerp from the dense corner cancelled and lost the ratio of emission to extinction (C was 11% off
+    S (1 - t) in two channels). The medium is now a sum of non-negative terms."""
+    ext = np.zeros((5, 1, 2), np.float32)
+    ext[:, 0, 0] = [6369.6167, 409.73523, 8132.702, 6066.358, 0.0]
+    ext[3, 0, 1] = 7294.966
+    s = np.array([1.5, 0.75, 2.0], np.float32)
+    emi = np.ascontiguousarray(ext[..., None] * s)
+    c, t = rc.build(ext, emi, index_to_world=np.eye(3) * 0.25, interpolation=interp, subgrid=sub,
+                    **{view[0]: view[1]})
+    np.testing.assert_allclose(c, s * (1.0 - t[..., None]), rtol=0, atol=2e-6 * float(s.max()))

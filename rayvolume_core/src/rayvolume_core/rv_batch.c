@@ -110,7 +110,16 @@ void rv_batch_run(rv_job *j, rv_batch *b)
     lin = v0;
     lo = v0;
     hi = v0;
-    med = m0;
+    /* the medium as a sum of non-negative terms: a lerp from a dense point with a weight near 1
+     * cancels, and loses the ratio of emission to extinction (C = S (1 - t)) to rounding */
+    for (int i = 0; i < n; i++) {
+        float w0 = 1.0f - b->w[1][i] - b->w[2][i];
+        w0 = w0 > 0.0f ? w0 : 0.0f;
+        med.phi[i] = w0 * m0.phi[i];
+        med.p0[i] = w0 * m0.p0[i];
+        med.p1[i] = w0 * m0.p1[i];
+        med.p2[i] = w0 * m0.p2[i];
+    }
     for (int k = 1; k < 3; k++) {
         gather_shifted(j, b, k, &v, &m);
         const float *w = b->w[k];
@@ -120,10 +129,10 @@ void rv_batch_run(rv_job *j, rv_batch *b)
             lin.c1[i] += w[i] * (v.c1[i] - v0.c1[i]);
             lin.c2[i] += w[i] * (v.c2[i] - v0.c2[i]);
             lin.t[i] += w[i] * (v.t[i] - v0.t[i]);
-            med.phi[i] += w[i] * (m.phi[i] - m0.phi[i]);
-            med.p0[i] += w[i] * (m.p0[i] - m0.p0[i]);
-            med.p1[i] += w[i] * (m.p1[i] - m0.p1[i]);
-            med.p2[i] += w[i] * (m.p2[i] - m0.p2[i]);
+            med.phi[i] += w[i] * m.phi[i];
+            med.p0[i] += w[i] * m.p0[i];
+            med.p1[i] += w[i] * m.p1[i];
+            med.p2[i] += w[i] * m.p2[i];
             lo.c0[i] = v.c0[i] < lo.c0[i] ? v.c0[i] : lo.c0[i];
             lo.c1[i] = v.c1[i] < lo.c1[i] ? v.c1[i] : lo.c1[i];
             lo.c2[i] = v.c2[i] < lo.c2[i] ? v.c2[i] : lo.c2[i];

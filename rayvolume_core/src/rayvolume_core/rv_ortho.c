@@ -86,11 +86,14 @@ static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *p
         }
     }
     float r[8];
-    for (int ch = 0; ch < 8; ch++) {
+    for (int ch = 0; ch < 4; ch++) {
         /* nested lerps: equal corners give that value exactly */
         float a = v[0][ch] + fa * (v[1][ch] - v[0][ch]), b = v[2][ch] + fa * (v[3][ch] - v[2][ch]);
         r[ch] = a + fb * (b - a);
     }
+    /* The medium as a sum of non-negative terms: a lerp from a dense corner with a weight near 1
+     * cancels, and loses the ratio of emission to extinction (C = S (1 - t)) to rounding. */
+    for (int ch = 4; ch < 8; ch++) r[ch] = bw[0] * v[0][ch] + bw[1] * v[1][ch] + bw[2] * v[2][ch] + bw[3] * v[3][ch];
     memcpy(val, r, 4 * sizeof(float));
     *phi = r[4];
     memcpy(psi, r + 5, 3 * sizeof(float));

@@ -167,12 +167,15 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
      * step from the crossing point to the voxel through the trapezoid medium */
     float res[4][RV_ROW];
     for (int i = 0; i < cnt; i++) {
-        float w1 = G.wt1[i], w2 = G.wt2[i];
+        float w1 = G.wt1[i], w2 = G.wt2[i], w0 = 1.0f - w1 - w2;
+        w0 = w0 > 0.0f ? w0 : 0.0f;
         float l[8];
-        for (int ch = 0; ch < 8; ch++) {
+        for (int ch = 0; ch < 4; ch++) {
             float v = sv[0][ch][i] + w1 * (sv[1][ch][i] - sv[0][ch][i]) + w2 * (sv[2][ch][i] - sv[0][ch][i]);
             l[ch] = v > 0.0f ? v : 0.0f;
         }
+        /* the medium as a sum of non-negative terms (a lerp from a dense point with a weight near 1 cancels, and loses the ratio of emission to extinction, C = S (1 - t), to rounding) */
+        for (int ch = 4; ch < 8; ch++) l[ch] = w0 * sv[0][ch][i] + w1 * sv[1][ch][i] + w2 * sv[2][ch][i];
         float d = G.dstep[i];
         float phi = 0.5f * (l[4] + ov[0][i]);
         float y = phi * d;
@@ -372,11 +375,15 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
         rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, cen[q]);
     }
-    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly */
+    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; the medium as a
+     * sum of non-negative terms (a lerp from a dense point with a weight near 1 cancels and loses
+     * the ratio of emission to extinction, C = S (1 - t), to rounding) */
     for (int ch = 0; ch < 8; ch++)
         for (int i = 0; i < cnt; i++) {
             float v0 = dnf[i] > 0.0f ? cen[3][ch][i] : cen[0][ch][i];
-            float x = v0 + wt[1][i] * (cen[1][ch][i] - v0) + wt[2][i] * (cen[2][ch][i] - v0);
+            float w0 = 1.0f - wt[1][i] - wt[2][i];
+            float x = ch < 4 ? v0 + wt[1][i] * (cen[1][ch][i] - v0) + wt[2][i] * (cen[2][ch][i] - v0)
+                             : (w0 > 0.0f ? w0 : 0.0f) * v0 + wt[1][i] * cen[1][ch][i] + wt[2][i] * cen[2][ch][i];
             lin[ch][i] = x > 0.0f ? x : 0.0f;
         }
     for (int ch = 0; ch < 4; ch++)

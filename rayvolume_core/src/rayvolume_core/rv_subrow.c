@@ -270,7 +270,10 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     for (int ch = 0; ch < 8; ch++)
         for (int i = 0; i < cnt; i++) {
             float v0 = cubic && dnf[i] > 0.0f ? p[3][ch][i] : p[0][ch][i];
-            float x = v0 + wt1[i] * (p[1][ch][i] - v0) + wt2[i] * (p[2][ch][i] - v0);
+            float w0 = 1.0f - wt1[i] - wt2[i];
+            /* the medium as a sum of non-negative terms (see cubic_chunk in rv_row.c) */
+            float x = ch < 4 ? v0 + wt1[i] * (p[1][ch][i] - v0) + wt2[i] * (p[2][ch][i] - v0)
+                             : (w0 > 0.0f ? w0 : 0.0f) * v0 + wt1[i] * p[1][ch][i] + wt2[i] * p[2][ch][i];
             lin[ch][i] = x > 0.0f ? x : 0.0f;
         }
     if (cubic) {
