@@ -257,6 +257,20 @@ typedef struct {
 
 static void copy_out(rv_job *j, long x0, long x1);
 
+/* Voxels of a shell row with |dy| + |dz| = rem inside the padded box's y and z ranges. */
+static long row_voxels(long rem, const long lo[3], const long hi[3])
+{
+    if (rem < 0) return 0;
+    long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem, cnt = 0;
+    for (long dy = y0; dy <= y1; dy++) {
+        long rz = rem - labs(dy);
+        cnt += rz <= hi[2] && rz >= lo[2];
+        cnt += rz > 0 && -rz >= lo[2] && -rz <= hi[2];
+    }
+    /* and a row's own cost (its chunks, its general-path batch), in voxels: measured */
+    return cnt ? cnt + 32 : 0;
+}
+
 static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     const rv_geo *g = &((voxel_arg *)argp)->geo;
@@ -270,14 +284,15 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     long *fb_dz = fb ? fb + 2 * ((size_t)j->py + 2) : NULL;
     for (long n = g->nmin; n <= g->nmax; n++) {
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
-        /* Contiguous blocks of rows per thread, of about equal work: interleaved rows would make
-         * every stencil fetch a cache line just written by the other core. */
+        /* Contiguous blocks of rows per thread, of about equal numbers of voxels in the box:
+         * interleaved rows would make every stencil fetch a cache line just written by the other
+         * core. */
         long total = 0;
-        for (long dx = x0; dx <= x1; dx++) total += n - labs(dx) + 1;
+        for (long dx = x0; dx <= x1; dx++) total += row_voxels(n - labs(dx), lo, hi);
         long t0 = total * tid / nth, t1 = total * (tid + 1) / nth, acc = 0;
         for (long dx = x0; dx <= x1; dx++) {
             long before = acc;
-            acc += n - labs(dx) + 1;
+            acc += row_voxels(n - labs(dx), lo, hi);
             if (before < t0) continue;
             if (before >= t1) break;
             long rem = n - labs(dx);
