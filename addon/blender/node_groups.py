@@ -15,6 +15,31 @@ from ..logic import atlas as atlas_logic
 from . import names
 from .node_wiring import Wiring
 
+
+def data_image(obj, kind):
+    """Get or create the tagged image RV_<kind>_<obj>: data, not colour (float, no colour
+    transform, alpha separate, full 32-bit on the GPU)."""
+    name = names.per_volume(kind, obj.name)
+    img = bpy.data.images.get(name)
+    if img is None:
+        img = names.tag(bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True))
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.use_half_precision = False
+    return img
+
+
+def eevee_only_outputs(w, shader):
+    """Material outputs: the shader for Eevee, nothing (transparent) for Cycles, which renders the
+    original volume."""
+    out_e = w.node("ShaderNodeOutputMaterial", name="RV_output_eevee", target="EEVEE")
+    w.feed(out_e.inputs["Surface"], shader)
+    invisible = w.node("ShaderNodeBsdfTransparent")
+    out_c = w.node("ShaderNodeOutputMaterial", name="RV_output_cycles", target="CYCLES")
+    w.feed(out_c.inputs["Surface"], invisible.outputs[0])
+    out_e.is_active_output = True
+    out_c.is_active_output = True
+
 CONSTANTS = ("nx", "ny", "nz", "cols", "width", "height")
 RGB_OUTPUT = "Transmittance RGB"   # sampler output, only in the coloured-absorption variant
 HULL_INDEX_ATTRIBUTE = "rv_index"
@@ -298,12 +323,6 @@ def build_hull_tree(material, sampler):
     add = w.node("ShaderNodeAddShader")
     w.feed(add.inputs[0], em.outputs[0])
     w.feed(add.inputs[1], tr.outputs[0])
-    out_e = w.node("ShaderNodeOutputMaterial", name="RV_output_eevee", target="EEVEE")
-    w.feed(out_e.inputs["Surface"], add.outputs[0])
-    invisible = w.node("ShaderNodeBsdfTransparent")
-    out_c = w.node("ShaderNodeOutputMaterial", name="RV_output_cycles", target="CYCLES")
-    w.feed(out_c.inputs["Surface"], invisible.outputs[0])
-    out_e.is_active_output = True
-    out_c.is_active_output = True
+    eevee_only_outputs(w, add.outputs[0])
     names.tag(material)
     material[VARIANT_KEY] = "" if t_rgb is None else "rgb"

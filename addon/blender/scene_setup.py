@@ -20,16 +20,7 @@ def _collection(scene):
 
 
 def _image(obj, kind="atlas"):
-    name = names.per_volume(kind, obj.name)
-    img = bpy.data.images.get(name)
-    if img is None:
-        img = bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True)
-        names.tag(img)
-    # Data, not colour: float, no colour transform, alpha separate, full 32-bit on the GPU.
-    img.colorspace_settings.name = "Non-Color"
-    img.alpha_mode = "CHANNEL_PACKED"
-    img.use_half_precision = False
-    return img
+    return node_groups.data_image(obj, kind)
 
 
 def _rgb_image(scene, depsgraph, obj):

@@ -25,14 +25,7 @@ _written = {}            # volume name -> key of the T_sun last written
 
 
 def _image(obj):
-    name = names.per_volume("shadow", obj.name)
-    img = bpy.data.images.get(name)
-    if img is None:
-        img = names.tag(bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True))
-    img.colorspace_settings.name = "Non-Color"
-    img.alpha_mode = "CHANNEL_PACKED"
-    img.use_half_precision = False
-    return img
+    return node_groups.data_image(obj, "shadow")
 
 
 def _build_shadow(group, obj, sampler):

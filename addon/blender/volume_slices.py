@@ -69,14 +69,7 @@ def guests_of(scene, hull):
 
 # -- datablocks, at Set Up ----------------------------------------------------------------------
 def _medium_image(guest):
-    name = names.per_volume("medium", guest.name)
-    img = bpy.data.images.get(name)
-    if img is None:
-        img = names.tag(bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True))
-    img.colorspace_settings.name = "Non-Color"
-    img.alpha_mode = "CHANNEL_PACKED"
-    img.use_half_precision = False
-    return img
+    return node_groups.data_image(guest, "medium")
 
 
 def build_slices_tree(material, host_sampler, medium_sampler):
@@ -128,13 +121,7 @@ def build_slices_tree(material, host_sampler, medium_sampler):
     add = w.node("ShaderNodeAddShader")
     w.feed(add.inputs[0], em.outputs[0])
     w.feed(add.inputs[1], tr.outputs[0])
-    out_e = w.node("ShaderNodeOutputMaterial", name="RV_output_eevee", target="EEVEE")
-    w.feed(out_e.inputs["Surface"], add.outputs[0])
-    invisible = w.node("ShaderNodeBsdfTransparent")
-    out_c = w.node("ShaderNodeOutputMaterial", name="RV_output_cycles", target="CYCLES")
-    w.feed(out_c.inputs["Surface"], invisible.outputs[0])
-    out_e.is_active_output = True
-    out_c.is_active_output = True
+    node_groups.eevee_only_outputs(w, add.outputs[0])
 
 
 def setup(scene, host, guest, host_sampler, collection):

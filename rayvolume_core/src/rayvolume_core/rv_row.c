@@ -412,23 +412,8 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
                 for (int i = 0; i < cnt; i++) cub[ch][i] += wa[ia][i] * wb[ib][i] * (pv[ch][i] - lin[ch][i]);
         }
 #undef RV_POINT
-    /* limiter (rv_limit, branch-free): one blend factor from linear to cubic for all channels */
-    for (int i = 0; i < cnt; i++) {
-        float th = 1.0f;
-        for (int ch = 0; ch < 4; ch++) {
-            float d = cub[ch][i], cv = lin[ch][i] + d;
-            float ds = d != 0.0f ? d : 1.0f;
-            float up = (hi[ch][i] - lin[ch][i]) / ds, dw = (lo[ch][i] - lin[ch][i]) / ds;
-            float a = d > 0.0f && cv > hi[ch][i] ? up : (d < 0.0f && cv < lo[ch][i] ? dw : 1.0f);
-            th = a < th ? a : th;
-        }
-        th = th > 0.0f ? th : 0.0f;
-        for (int ch = 0; ch < 4; ch++) {
-            float x = lin[ch][i] + th * cub[ch][i];
-            x = x < lo[ch][i] ? lo[ch][i] : (x > hi[ch][i] ? hi[ch][i] : x);
-            lin[ch][i] = nocub[i] ? lin[ch][i] : x;
-        }
-    }
+    rv_limit_rows(cnt, lin, cub, lo, hi, nocub);
+
     /* the step from the crossing point to the voxel through the trapezoid medium */
     const float *cf = (const float *)j->cells;
     float *cw = (float *)j->cells;

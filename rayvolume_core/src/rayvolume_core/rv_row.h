@@ -91,6 +91,32 @@ static inline __attribute__((always_inline)) void rv_gather_shift(const float *c
     }
 }
 
+/* The limiter (rv_limit, branch-free): one blend factor from the linear value lin towards the
+ * cubic one lin + cub for all four channels, keeping each inside [lo, hi]; where nocub[i] is set
+ * (cubic unavailable) lin stays as it is; nocub NULL: cubic everywhere. */
+static inline __attribute__((always_inline)) void rv_limit_rows(int cnt, float lin[8][RV_ROW],
+                                                               float cub[4][RV_ROW], float lo[4][RV_ROW],
+                                                               float hi[4][RV_ROW], const int32_t *nocub)
+{
+    for (int i = 0; i < cnt; i++) {
+        float th = 1.0f;
+        for (int ch = 0; ch < 4; ch++) {
+            float d = cub[ch][i], cv = lin[ch][i] + d;
+            float ds = d != 0.0f ? d : 1.0f;
+            float up = (hi[ch][i] - lin[ch][i]) / ds, dw = (lo[ch][i] - lin[ch][i]) / ds;
+            float a = d > 0.0f && cv > hi[ch][i] ? up : (d < 0.0f && cv < lo[ch][i] ? dw : 1.0f);
+            th = a < th ? a : th;
+        }
+        th = th > 0.0f ? th : 0.0f;
+        int off = nocub ? nocub[i] : 0;
+        for (int ch = 0; ch < 4; ch++) {
+            float x = lin[ch][i] + th * cub[ch][i];
+            x = x < lo[ch][i] ? lo[ch][i] : (x > hi[ch][i] ? hi[ch][i] : x);
+            lin[ch][i] = off ? lin[ch][i] : x;
+        }
+    }
+}
+
 /* The step from the crossing point to the voxel through the trapezoid medium: lin holds the
  * interpolated (C, t) and medium at the crossing point (clamped >= 0), own the voxel's medium.
  * Thin chunks (every optical depth < 0.25, the common case) take the series alone. */

@@ -300,22 +300,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
                 for (int ch = 0; ch < 4; ch++)
                     for (int i = 0; i < cnt; i++) cub[ch][i] += wa[ia][i] * wb4[ib][i] * (pv[ch][i] - lin[ch][i]);
             }
-        /* limiter (rv_limit, branch-free): one blend factor from linear to cubic for all channels */
-        for (int i = 0; i < cnt; i++) {
-            float th = 1.0f;
-            for (int ch = 0; ch < 4; ch++) {
-                float d = cub[ch][i], cv = lin[ch][i] + d;
-                float ds = d != 0.0f ? d : 1.0f;
-                float up = (hi[ch][i] - lin[ch][i]) / ds, dw = (lo[ch][i] - lin[ch][i]) / ds;
-                float t = d > 0.0f && cv > hi[ch][i] ? up : (d < 0.0f && cv < lo[ch][i] ? dw : 1.0f);
-                th = t < th ? t : th;
-            }
-            th = th > 0.0f ? th : 0.0f;
-            for (int ch = 0; ch < 4; ch++) {
-                float x = lin[ch][i] + th * cub[ch][i];
-                lin[ch][i] = x < lo[ch][i] ? lo[ch][i] : (x > hi[ch][i] ? hi[ch][i] : x);
-            }
-        }
+        rv_limit_rows(cnt, lin, cub, lo, hi, NULL);
     }
 #undef RV_SUBPOINT
 
