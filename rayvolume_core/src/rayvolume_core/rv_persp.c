@@ -253,27 +253,17 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
 
 typedef struct {
     rv_geo geo;
+    atomic_long *next;       /* per shell: the next block of rows to take */
 } voxel_arg;
+
+#define RV_ROWS_PER_TAKE 8
 
 static void copy_out(rv_job *j, long x0, long x1);
 
-/* Voxels of a shell row with |dy| + |dz| = rem inside the padded box's y and z ranges. */
-static long row_voxels(long rem, const long lo[3], const long hi[3])
-{
-    if (rem < 0) return 0;
-    long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem, cnt = 0;
-    for (long dy = y0; dy <= y1; dy++) {
-        long rz = rem - labs(dy);
-        cnt += rz <= hi[2] && rz >= lo[2];
-        cnt += rz > 0 && -rz >= lo[2] && -rz <= hi[2];
-    }
-    /* and a row's own cost (its chunks, its general-path batch), in voxels: measured */
-    return cnt ? cnt + 32 : 0;
-}
-
 static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
-    const rv_geo *g = &((voxel_arg *)argp)->geo;
+    voxel_arg *va = argp;
+    const rv_geo *g = &va->geo;
     const long lo[3] = {-1 - g->e0[0], -1 - g->e0[1], -1 - g->e0[2]};
     const long hi[3] = {j->nx - g->e0[0], j->ny - g->e0[1], j->nz - g->e0[2]};
     rv_batch batch, *bt = &batch;
@@ -284,17 +274,16 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     long *fb_dz = fb ? fb + 2 * ((size_t)j->py + 2) : NULL;
     for (long n = g->nmin; n <= g->nmax; n++) {
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
-        /* Contiguous blocks of rows per thread, of about equal numbers of voxels in the box:
-         * interleaved rows would make every stencil fetch a cache line just written by the other
-         * core. */
-        long total = 0;
-        for (long dx = x0; dx <= x1; dx++) total += row_voxels(n - labs(dx), lo, hi);
-        long t0 = total * tid / nth, t1 = total * (tid + 1) / nth, acc = 0;
-        for (long dx = x0; dx <= x1; dx++) {
-            long before = acc;
-            acc += row_voxels(n - labs(dx), lo, hi);
-            if (before < t0) continue;
-            if (before >= t1) break;
+        /* Threads take blocks of neighbouring rows as they come free (rows of one block share
+         * their stencils' cache lines; a fixed split left one thread waiting up to a fifth of the
+         * time). A row's result does not depend on which thread computes it. */
+        const long nblocks = (x1 - x0 + RV_ROWS_PER_TAKE) / RV_ROWS_PER_TAKE;
+        atomic_long *next = &va->next[n - g->nmin];
+        for (;;) {
+        long blk = atomic_fetch_add_explicit(next, 1, memory_order_relaxed);
+        if (blk >= nblocks) break;
+        long d0 = x0 + blk * RV_ROWS_PER_TAKE, d1 = d0 + RV_ROWS_PER_TAKE - 1 < x1 ? d0 + RV_ROWS_PER_TAKE - 1 : x1;
+        for (long dx = d0; dx <= d1; dx++) {
             long rem = n - labs(dx);
             long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
             if (fb && n > RV_EXACT_SHELLS) {
@@ -338,6 +327,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
              * number of threads */
             rv_batch_run(j, bt);
             bt->cnt = 0;
+        }
         }
         rv_batch_run(j, bt);
         bt->cnt = 0;
@@ -413,7 +403,11 @@ int rv_run_persp(rv_job *j)
     voxel_arg arg;
     geo_init(j, &arg.geo);
     arg.geo.sub = 1;
-    return rv_parallel(j, j->nthreads, voxel_task, &arg);
+    arg.next = calloc((size_t)(arg.geo.nmax - arg.geo.nmin + 1), sizeof *arg.next);
+    if (!arg.next) return -1;
+    int rc = rv_parallel(j, j->nthreads, voxel_task, &arg);
+    free(arg.next);
+    return rc;
 }
 
 /* ---- 3x sub-grid: each shell's triangles carry a lattice three times denser (the paper's
