@@ -28,41 +28,49 @@ typedef struct {
     float wt1[RV_ROW], wt2[RV_ROW], dstep[RV_ROW], delta[3][RV_ROW];
 } rv_row_geo;
 
+/* Crossing point in the octant's coordinates, then relative to the voxel's own (|dx|, |dy|, |dz|):
+ * the eye may be 1e11 voxels away, but the stencil is always within a few voxels. Also the voxel's
+ * distance rv and the crossing point's rp. */
+static inline void crossing(const rv_job *j, const rv_row_ctx *c, long n, double y, double z, double *u0r,
+                            double *u1r, double *rvp, double *rpp)
+{
+    const double *g = j->g;
+    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
+    const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
+    const double dm = (double)(n - 1), dn = (double)n;
+    double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : (f1 < 0.0 ? -1.0 : 1.0));
+    double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : (f2 < 0.0 ? -1.0 : 1.0));
+    double w1 = y - f1, w2 = z - f2;
+    double rv = rv_len_g(g, w0c, w1, w2);
+    double sf = s0 * f0 + s1 * f1 + s2 * f2;
+    double lam = (dm - sf) / (dn - sf);
+    double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
+    u0 = u0 > 0.0 ? u0 : 0.0;
+    u1 = u1 > 0.0 ? u1 : 0.0;
+    double su = u0 + u1;
+    double sc = su > dm ? dm / su : 1.0;
+    *u0r = u0 * sc - adx;
+    *u1r = u1 * sc - fabs(y);
+    *rvp = rv;
+    *rpp = rv - rv / (dn - sf);
+}
+
 RV_CLONES
 static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
 {
     rv_row_geo G;
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
-    const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
-    const double dm = (double)(n - 1), dn = (double)n;
+    const double s0 = c->s0, w0c = (double)c->dx - f0;
     const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
 
-    /* Crossing point in the octant's coordinates, then relative to the voxel's own (|dx|, |dy|,
-     * |dz|): the eye may be 1e11 voxels away, but the stencil is always within a few voxels. */
     for (int i = 0; i < cnt; i++) {
         double y = (double)dy[i], z = (double)dz[i];
-        double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
-        double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
-        double w1 = y - f1, w2 = z - f2;
-        double rv = rv_len_g(g, w0c, w1, w2);
-        double sf = s0 * f0 + s1 * f1 + s2 * f2;
-        double lam = (dm - sf) / (dn - sf);
-        double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
-        u0 = u0 > 0.0 ? u0 : 0.0;
-        u1 = u1 > 0.0 ? u1 : 0.0;
-        double su = u0 + u1;
-        double sc = su > dm ? dm / su : 1.0;
-        G.u0[i] = u0 * sc - adx;
-        G.u1[i] = u1 * sc - fabs(y);
-        G.s1[i] = s1;
-        G.s2[i] = s2;
-        G.w1[i] = w1;
-        G.w2[i] = w2;
-        G.rv[i] = rv;
-        /* the step is rv (1 - lam) = rv / (n - sf): no cancellation when the eye is far */
-        double step = rv / (dn - sf);
-        G.rp[i] = rv - step;
+        crossing(j, c, n, y, z, &G.u0[i], &G.u1[i], &G.rv[i], &G.rp[i]);
+        G.s1[i] = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
+        G.s2[i] = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
+        G.w1[i] = y - f1;
+        G.w2[i] = z - f2;
     }
     /* The triangle around the crossing point, branch-free (see triangle() in rv_persp.c): up
      * (A, B), (A+1, B), (A, B+1); down (A+1, B+1), (A+1, B), (A, B+1); on the octant's edge
@@ -240,31 +248,6 @@ void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long z
  * padded box (the others, near the planes through the eye and the box boundary, are returned to
  * the caller for the general path, which unfolds the block across octant edges).  Cubic's block
  * leans one point outward of the voxel, so the slab order of the linear kernel does not apply. */
-
-/* Crossing point relative to the voxel (u0, u1 as in row_chunk) and the voxel's distance. */
-static inline void crossing(const rv_job *j, const rv_row_ctx *c, long n, double y, double z, double *u0r,
-                            double *u1r, double *rvp, double *rpp)
-{
-    const double *g = j->g;
-    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
-    const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
-    const double dm = (double)(n - 1), dn = (double)n;
-    double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : (f1 < 0.0 ? -1.0 : 1.0));
-    double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : (f2 < 0.0 ? -1.0 : 1.0));
-    double w1 = y - f1, w2 = z - f2;
-    double rv = rv_len_g(g, w0c, w1, w2);
-    double sf = s0 * f0 + s1 * f1 + s2 * f2;
-    double lam = (dm - sf) / (dn - sf);
-    double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
-    u0 = u0 > 0.0 ? u0 : 0.0;
-    u1 = u1 > 0.0 ? u1 : 0.0;
-    double su = u0 + u1;
-    double sc = su > dm ? dm / su : 1.0;
-    *u0r = u0 * sc - adx;
-    *u1r = u1 * sc - fabs(y);
-    *rvp = rv;
-    *rpp = rv - rv / (dn - sf);
-}
 
 RV_CLONES
 static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
