@@ -45,11 +45,5 @@ class RAYVOLUME_PT_light(bpy.types.Panel):
 CLASSES = (RAYVOLUME_PT_lighting, RAYVOLUME_PT_light)
 
 
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+# classes registered in order, unregistered in reverse
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -84,11 +84,5 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
 CLASSES = (RAYVOLUME_OT_setup, RAYVOLUME_OT_remove, RAYVOLUME_OT_bake)
 
 
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+# classes registered in order, unregistered in reverse
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -66,11 +66,5 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
 CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_object)
 
 
-def register():
-    for c in CLASSES:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(CLASSES):
-        bpy.utils.unregister_class(c)
+# classes registered in order, unregistered in reverse
+register, unregister = bpy.utils.register_classes_factory(CLASSES)
