@@ -113,8 +113,11 @@ long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, in
     for (long x = x0; x < x1; x++)
         for (long y = -1; y <= j->ny; y++) {
             rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
+            float *mrow = j->med ? j->med + 4 * rv_idx(j, x, y, -1) : NULL;
             if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
-                if (write)
+                if (write && mrow)
+                    memset(mrow, 0, 4 * sizeof(float) * (size_t)j->pz);
+                else if (write)
                     for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
                 continue;
             }
@@ -122,6 +125,18 @@ long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, in
             long bad = row_first_bad(ext + v, emi + 3 * v, j->nz, which);
             if (bad >= 0) return v + bad;
             if (!write) continue;
+            if (mrow) {
+                memset(mrow, 0, 4 * sizeof(float));
+                memset(mrow + 4 * (j->pz - 1), 0, 4 * sizeof(float));
+                mrow += 4;
+                for (long z = 0; z < j->nz; z++, v++) {
+                    mrow[4 * z] = ext[v];
+                    mrow[4 * z + 1] = emi[3 * v];
+                    mrow[4 * z + 2] = emi[3 * v + 1];
+                    mrow[4 * z + 3] = emi[3 * v + 2];
+                }
+                continue;
+            }
             row[0] = empty_cell;
             row[j->pz - 1] = empty_cell;
             row++;
@@ -186,7 +201,7 @@ static int take_buffers(rv_job *j, size_t ncell)
         if (cache.ncell < ncell || cache.ncell > 4 * ncell) {
             free(cache.cells);
             free(cache.rad);
-            cache.cells = malloc(ncell * sizeof(rv_cell));
+            cache.cells = rv_alloc_lines(ncell * sizeof(rv_cell));
             cache.rad = malloc(ncell * sizeof(float));
             cache.ncell = (cache.cells && cache.rad) ? ncell : 0;
             if (!cache.ncell) {
@@ -202,7 +217,7 @@ static int take_buffers(rv_job *j, size_t ncell)
         return 1;   /* holds the lock until give_buffers */
     }
     /* another build (another Python thread) has the cache: work on private arrays */
-    j->cells = malloc(ncell * sizeof(rv_cell));
+    j->cells = rv_alloc_lines(ncell * sizeof(rv_cell));
     j->rad = malloc(ncell * sizeof(float));
     if (!j->cells || !j->rad) {
         free(j->cells);
@@ -388,6 +403,8 @@ static PyObject *py_build(PyObject *self, PyObject *args)
         goto done;
     }
     held = cached;
+    /* the perspective sub-grid reads only the medium from the voxels */
+    j.med = !exact && !ortho && subgrid == 3 ? (float *)j.cells : NULL;
 
     int which = 0, rc = 0;
     long bad;

@@ -75,6 +75,36 @@ static inline void rv_transpose8(const float *const src[8], float *const dst[8])
     }
 }
 
+/* Eight 16-byte entries (src[p]: 4 floats each) into four channel registers (c[ch][p]): two
+ * entries per register (p and p + 4), then a 4x4 transpose within each half. */
+static inline __attribute__((always_inline)) void rv_transpose4x8v(const float *const src[8], rv_v8 c[4])
+{
+    typedef float rv_v4 __attribute__((vector_size(16)));
+    rv_v8 r[4];
+    for (int p = 0; p < 4; p++) {
+        rv_v4 a, b;
+        memcpy(&a, src[p], sizeof a);
+        memcpy(&b, src[p + 4], sizeof b);
+#if defined(__clang__) || __GNUC__ >= 12
+        r[p] = __builtin_shufflevector(a, b, 0, 1, 2, 3, 4, 5, 6, 7);
+#else
+        /* (through memory: slower, a store-forwarding stall per register) */
+        float both[8];
+        memcpy(both, &a, sizeof a);
+        memcpy(both + 4, &b, sizeof b);
+        memcpy(&r[p], both, sizeof r[p]);
+#endif
+    }
+    rv_v8 s0 = __builtin_shuffle(r[0], r[1], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
+    rv_v8 s1 = __builtin_shuffle(r[0], r[1], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
+    rv_v8 s2 = __builtin_shuffle(r[2], r[3], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
+    rv_v8 s3 = __builtin_shuffle(r[2], r[3], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
+    c[0] = __builtin_shuffle(s0, s2, (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
+    c[1] = __builtin_shuffle(s0, s2, (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
+    c[2] = __builtin_shuffle(s1, s3, (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
+    c[3] = __builtin_shuffle(s1, s3, (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
+}
+
 void rv_batch_run(rv_job *j, rv_batch *b);
 
 #endif

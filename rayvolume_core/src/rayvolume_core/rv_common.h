@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <stdatomic.h>
 
 enum { RV_LINEAR = 0, RV_CUBIC = 1 };
@@ -33,6 +34,9 @@ typedef struct {
     double clip_start, clip_end;   /* world distances from the eye (perspective only) */
     float *out_c, *out_t;    /* unpadded outputs */
     const float *src_ext, *src_emi;   /* the inputs (validated before any kernel runs) */
+    float *med;              /* perspective sub-grid: the medium alone, 4 floats (phi, psi) per padded
+                              * voxel, in the cells' memory (the sub-grid keeps C and t in its face
+                              * arrays; half the bytes per voxel for its trilinear samples) */
     int slab_fill;           /* cells are filled slab by slab by the kernel, not beforehand */
     atomic_int input_bad;    /* slab fill met an invalid input (then the outputs are discarded) */
 } rv_job;
@@ -40,6 +44,19 @@ typedef struct {
 static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
 {
     return ((size_t)(i + 1) * (size_t)j->py + (size_t)(y + 1)) * (size_t)j->pz + (size_t)(k + 1);
+}
+
+/* Cache-line aligned memory for the big arrays (free() releases it): malloc's 16-byte alignment
+ * would leave every other 32-byte cell straddling two cache lines. */
+static inline void *rv_alloc_lines(size_t size)
+{
+    return aligned_alloc(64, (size + 63) / 64 * 64);
+}
+
+/* The medium (phi, psi[3]) of padded voxel q. */
+static inline const float *rv_medium(const rv_job *j, size_t q)
+{
+    return j->med ? j->med + 4 * q : &j->cells[q].phi;
 }
 
 static inline int rv_in_pad(const rv_job *j, long i, long y, long k)

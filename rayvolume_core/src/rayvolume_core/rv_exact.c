@@ -24,11 +24,11 @@ static void sample_medium_d(const rv_job *j, const double x[3], double out[4])
         int dx = c >> 2, dy = (c >> 1) & 1, dz = c & 1;
         double w = (dx ? f[0] : 1.0 - f[0]) * (dy ? f[1] : 1.0 - f[1]) * (dz ? f[2] : 1.0 - f[2]);
         if (w == 0.0) continue;
-        const rv_cell *q = &j->cells[rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2] + dz)];
-        out[0] += w * q->phi;
-        out[1] += w * q->psi[0];
-        out[2] += w * q->psi[1];
-        out[3] += w * q->psi[2];
+        const float *q = rv_medium(j, rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2] + dz));
+        out[0] += w * q[0];
+        out[1] += w * q[1];
+        out[2] += w * q[2];
+        out[3] += w * q[3];
     }
 }
 

@@ -216,8 +216,8 @@ int rv_run_ortho(rv_job *j)
     if (j->subgrid != 3) return rv_parallel(j, j->nthreads, voxel_task, &arg);
     g->sa = 3L * g->n[g->a0] + 4;
     g->sb = 3L * g->n[g->a1] + 4;
-    g->slice[0] = malloc((size_t)g->sa * g->sb * sizeof(rv_cell));
-    g->slice[1] = malloc((size_t)g->sa * g->sb * sizeof(rv_cell));
+    g->slice[0] = rv_alloc_lines((size_t)g->sa * g->sb * sizeof(rv_cell));
+    g->slice[1] = rv_alloc_lines((size_t)g->sa * g->sb * sizeof(rv_cell));
     int rc = -1;
     if (g->slice[0] && g->slice[1]) rc = rv_parallel(j, j->nthreads, subgrid_task, &arg);
     free(g->slice[0]);

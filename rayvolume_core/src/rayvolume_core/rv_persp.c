@@ -476,14 +476,15 @@ static void sample_thirds(const rv_job *j, const long x3[3], rv_cell *out)
     float acc[4] = {0, 0, 0, 0};
     for (int dx = 0; dx < cnt[0]; dx++)
         for (int dy = 0; dy < cnt[1]; dy++) {
-            const rv_cell *row = &j->cells[rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2])];
+            size_t q = rv_idx(j, i0[0] + dx, i0[1] + dy, i0[2]);
             float wxy = w[0][dx] * w[1][dy];
             for (int dz = 0; dz < cnt[2]; dz++) {
                 float ww = wxy * w[2][dz];
-                acc[0] += ww * row[dz].phi;
-                acc[1] += ww * row[dz].psi[0];
-                acc[2] += ww * row[dz].psi[1];
-                acc[3] += ww * row[dz].psi[2];
+                const float *m = rv_medium(j, q + (size_t)dz);
+                acc[0] += ww * m[0];
+                acc[1] += ww * m[1];
+                acc[2] += ww * m[2];
+                acc[3] += ww * m[3];
             }
         }
     out->phi = acc[0];
@@ -717,13 +718,13 @@ int rv_persp_subgrid(rv_job *j)
     if (cached) {
         if (face_cache.size < need || face_cache.size > 4 * need) {
             free(face_cache.block);
-            face_cache.block = malloc(need ? need : 1);
+            face_cache.block = rv_alloc_lines(need ? need : 1);
             face_cache.size = face_cache.block ? need : 0;
         }
         block = face_cache.block;
     } else {
         /* another build (another Python thread) has the cache: private arrays */
-        block = malloc(need ? need : 1);
+        block = rv_alloc_lines(need ? need : 1);
     }
     int rc = block ? 0 : -1;
     if (rc == 0) {

@@ -77,15 +77,21 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     }
     for (int i = 0; i < cnt; i++) c->cur_rad[bs[i] - lo1] = (float)(rv[i] - rad0);
     long nfb = 0;
+    int32_t fbf[RV_ROW], anyfb = 0;
+    const int zy = ey1 != fs1, zz = ey2 != fs2;
     for (int i = 0; i < cnt; i++) {
         long b = bs[i], cc = M - a - b;
         /* a zero coordinate on another side than the face's, the triangle's single-point edge, or
          * (cubic) a block not wholly in the octant */
-        int other = other0 || (b == 0 && ey1 != fs1) || (cc == 0 && ey2 != fs2);
+        int other = other0 | ((b == 0) & zy) | ((cc == 0) & zz);
         int edge = fA[i] + fB[i] >= Mp;
-        int out = cubic && (fA[i] < 1.0 || fB[i] < 1.0 || Mp - fA[i] - fB[i] - 4.0 < 0.0);
-        if (other || edge || out) fb_b[nfb++] = b;
+        int out = cubic & ((fA[i] < 1.0) | (fB[i] < 1.0) | (Mp - fA[i] - fB[i] - 4.0 < 0.0));
+        fbf[i] = other | edge | out;
+        anyfb |= fbf[i];
     }
+    if (anyfb)
+        for (int i = 0; i < cnt; i++)
+            if (fbf[i]) fb_b[nfb++] = bs[i];
     for (int i = 0; i < cnt; i++) {
         float al = (float)u0[i], be = (float)u1[i];
         float fd = al + be > 1.0f ? 1.0f : 0.0f;
@@ -137,7 +143,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         wz[i] = rz == 0 ? 1.0f : (rz == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
         int in = insx & (y3 > -3) & (y3 < ny3) & (z3 > -3) & (z3 < nz3);
         ins[i] = in ? 1.0f : 0.0f;
-        cbase[i] = in ? (((qx + 1) * py + (qy + 1)) * pz + (qz + 1)) * 8 : 0;
+        cbase[i] = in ? (((qx + 1) * py + (qy + 1)) * pz + (qz + 1)) * 4 : 0;
     }
     int32_t cidx[8][RV_ROW];
     float cw[8][RV_ROW];
@@ -145,7 +151,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const int ncorner = rx == 0 ? 4 : 8;
     for (int k = 0; k < ncorner; k++) {
         int dx = k >> 2, dy = (k >> 1) & 1, dz = k & 1;
-        int32_t off = (dx * pyz + dy * pz + dz) * 8;
+        int32_t off = (dx * pyz + dy * pz + dz) * 4;
         float fx = dx ? 1.0f - wx : wx;
         for (int i = 0; i < cnt; i++) {
             float w = fx * (dy ? 1.0f - wy[i] : wy[i]) * (dz ? 1.0f - wz[i] : wz[i]);
@@ -156,22 +162,25 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     float om[4][RV_ROW];
     memset(om, 0, sizeof om);
     {
-        const float *cf = (const float *)j->cells;
-        float tmp[8][RV_ROW];
-        for (int k = 0; k < ncorner; k++) {
-            int i = 0;
-            for (; i + 8 <= cnt; i += 8) {
+        /* the medium alone, 4 floats per voxel (rv_job.med), summed in registers eight points
+         * at a time */
+        const float *cf = j->med;
+        int i = 0;
+        for (; i + 8 <= cnt; i += 8) {
+            rv_v8 acc[4] = {{0}, {0}, {0}, {0}};
+            for (int k = 0; k < ncorner; k++) {
                 const float *src[8];
-                float *dst[8];
                 for (int p = 0; p < 8; p++) src[p] = cf + cidx[k][i + p];
-                for (int ch = 0; ch < 8; ch++) dst[ch] = &tmp[ch][i];
-                rv_transpose8(src, dst);
+                rv_v8 v[4], w;
+                rv_transpose4x8v(src, v);
+                memcpy(&w, &cw[k][i], sizeof w);
+                for (int ch = 0; ch < 4; ch++) acc[ch] += w * v[ch];
             }
-            for (; i < cnt; i++)
-                for (int ch = 4; ch < 8; ch++) tmp[ch][i] = cf[cidx[k][i] + ch];
-            for (int ch = 0; ch < 4; ch++)
-                for (i = 0; i < cnt; i++) om[ch][i] += cw[k][i] * tmp[4 + ch][i];
+            for (int ch = 0; ch < 4; ch++) memcpy(&om[ch][i], &acc[ch], sizeof acc[ch]);
         }
+        for (; i < cnt; i++)
+            for (int k = 0; k < ncorner; k++)
+                for (int ch = 0; ch < 4; ch++) om[ch][i] += cw[k][i] * cf[cidx[k][i] + ch];
     }
 
     /* one stencil point (ra, rb) of every point, relative: index in the previous face array, and
@@ -307,7 +316,16 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     /* the step from the crossing point to the point through the trapezoid medium */
     float res[4][RV_ROW];
     rv_step_rows(cnt, lin, om, dstep, res);
-    for (int i = 0; i < cnt; i++) {
+    int i = 0;
+    for (; i + 8 <= cnt; i += 8) {
+        /* channel rows into eight cells: the same transpose, the other way */
+        const float *src[8] = {&res[0][i], &res[1][i], &res[2][i], &res[3][i], &om[0][i], &om[1][i], &om[2][i],
+                               &om[3][i]};
+        float *dst[8];
+        for (int p = 0; p < 8; p++) dst[p] = (float *)&c->cur[bs[i + p] - c->lo[1]];
+        rv_transpose8(src, dst);
+    }
+    for (; i < cnt; i++) {
         rv_cell *o = &c->cur[bs[i] - c->lo[1]];
         o->c[0] = res[0][i];
         o->c[1] = res[1][i];
@@ -329,11 +347,12 @@ long rv_subrow_run(rv_job *j, const rv_subrow_ctx *c, long b0, long b1, long *fb
         int cnt = 0;
         for (; b <= b1 && cnt < RV_ROW; b++) bs[cnt++] = b;
         nfb += sub_chunk(j, c, bs, cnt, fb_b + nfb);
-        /* voxels: written once, from the octant that owns them (+ on zero axes) */
+        /* voxels: written once, from the octant that owns them (+ on zero axes); in a row with a
+         * a multiple of 3, every third b is one, and then so is c = 3 m - a - b */
         if (a % 3 || (a == 0 && c->fs[0] < 0)) continue;
-        for (int i = 0; i < cnt; i++) {
+        for (int i = (int)(((-bs[0]) % 3 + 3) % 3); i < cnt; i += 3) {
             long bb = bs[i], cc = M - a - bb;
-            if (bb % 3 || cc % 3 || (bb == 0 && c->fs[1] < 0) || (cc == 0 && c->fs[2] < 0)) continue;
+            if ((bb == 0 && c->fs[1] < 0) || (cc == 0 && c->fs[2] < 0)) continue;
             long x = c->e0[0] + c->fs[0] * a / 3, y = c->e0[1] + c->fs[1] * bb / 3, z = c->e0[2] + c->fs[2] * cc / 3;
             if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) continue;
             size_t v = ((size_t)x * j->ny + y) * j->nz + z;
