@@ -7,6 +7,9 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 #include <stdatomic.h>
 
 enum { RV_LINEAR = 0, RV_CUBIC = 1 };
@@ -50,6 +53,17 @@ static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
  * would leave every other 32-byte cell straddling two cache lines. */
 static inline void *rv_alloc_lines(size_t size)
 {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    /* Arrays of several megabytes are read at scattered places (a shell's stencils): 2 MB pages
+     * where the system grants them, so that address translation does not miss on every row. */
+    const size_t huge = (size_t)2 << 20;
+    if (size >= 2 * huge) {
+        size_t n = (size + huge - 1) / huge * huge;
+        void *p = aligned_alloc(huge, n);
+        if (p) madvise(p, n, MADV_HUGEPAGE);
+        return p;
+    }
+#endif
     return aligned_alloc(64, (size + 63) / 64 * 64);
 }
 
