@@ -5,10 +5,11 @@
  * the shifts, blend and step in float, so the compiler vectorizes each loop, and a build for a CPU
  * with AVX2 or AVX-512 uses them (function clones picked at load time).
  *
- * Same scheme as rv_batch.c's general path (the reference for cubic and the sub-grid), with two
- * differences that change only rounding: the distances of the stencil points from the eye are
- * computed here rather than read from the per-voxel distance array, and the series/exp choice is
- * made per voxel rather than per batch. */
+ * Same scheme as rv_batch.c's general path (the reference for cubic and the sub-grid), with
+ * differences that change only rounding: the linear kernel computes the distances of its stencil
+ * points from the eye (in double) where the cubic one reads them from the per-voxel distance
+ * array as the general path does (sixteen double square roots per voxel cost more than the
+ * reads), and the series/exp choice is made per voxel rather than per batch. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -262,7 +263,9 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     const double w0c = (double)c->dx - f0;
     double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW], w1[RV_ROW], w2[RV_ROW];
     int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], yo[RV_ROW], zo[RV_ROW], is1[RV_ROW], is2[RV_ROW], ady[RV_ROW], adz[RV_ROW], nocub[RV_ROW];
-    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW];
+    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW], rpo[RV_ROW];
+    /* the stencil points' distances from the distance array, as the general path reads them */
+    const float *rad = j->rad;
     for (int i = 0; i < cnt; i++) {
         double y = (double)dy[i], z = (double)dz[i];
         crossing(j, c, n, y, z, &u0[i], &u1[i], &rv[i], &rp[i]);
@@ -291,6 +294,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         own[i] = ((xo * py + y) * pz + z) * 8;
         dstep[i] = j->clipped ? rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
         j->rad[own[i] / 8] = (float)(rv[i] - j->rad0);
+        rpo[i] = (float)(rp[i] - j->rad0);
     }
     /* on the octant's edge (A + B >= m, relative: >= |dz| - 1) the linear stencil is a single point
      * and cubic is off: those voxels are computed anyway (harmlessly: only the own cell's C and t
@@ -306,7 +310,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     /* one stencil point of every voxel: its cell index and its shift */
     int32_t idx[RV_ROW];
     float delta[RV_ROW], valid[RV_ROW];
-    double dq[RV_ROW];
+    int32_t oxa[RV_ROW], oya[RV_ROW], oza[RV_ROW];
     const int32_t adx = (int32_t)(labs(c->dx) < 1024 ? labs(c->dx) : 1024);
     const int clipped = j->clipped;
     const float corr = j->correct ? 1.0f : 0.0f;
@@ -332,13 +336,20 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         int in = !fail & (x >= 0) & (x < px) & (y >= 0) & (y < py) & (z >= 0) & (z < pz);                     \
         valid[i] = in ? 1.0f : 0.0f;                                                                          \
         idx[i] = in ? ((x * py + y) * pz + z) * 8 : 0;                                                        \
-        dq[i] = rv_len_g(g, w0c + (double)ox, w1[i] + (double)oy, w2[i] + (double)oz);                        \
+        oxa[i] = ox;                                                                                          \
+        oya[i] = oy;                                                                                          \
+        oza[i] = oz;                                                                                          \
     }                                                                                                         \
     if (!clipped)                                                                                             \
-        for (int i = 0; i < cnt; i++) delta[i] = corr * (float)(dq[i] - rp[i]);                               \
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            float rq = rad[idx[i] >> 3];                                                                      \
+            delta[i] = valid[i] > 0.0f ? corr * (rq - rpo[i]) : 0.0f;                                         \
+        }                                                                                                     \
     else                                                                                                      \
-        for (int i = 0; i < cnt; i++)                                                                         \
-            delta[i] = corr * (dq[i] >= rp[i] ? rv_clip_len(rp[i], dq[i], cs, ce) : -rv_clip_len(dq[i], rp[i], cs, ce));
+        for (int i = 0; i < cnt; i++) {                                                                       \
+            double dq = rv_len_g(g, w0c + (double)oxa[i], w1[i] + (double)oya[i], w2[i] + (double)oza[i]);    \
+            delta[i] = corr * (dq >= rp[i] ? rv_clip_len(rp[i], dq, cs, ce) : -rv_clip_len(dq, rp[i], cs, ce)); \
+        }
 
     /* The linear triangle is part of the 4x4 block: its central 2x2 holds (A, B), (A+1, B),
      * (A, B+1), (A+1, B+1), and the triangle's "up" half takes the first three, the "down" half
