@@ -253,10 +253,26 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
 
 typedef struct {
     rv_geo geo;
-    atomic_long *next;       /* per shell: the next block of rows to take */
+    atomic_ullong *next;     /* per shell: blocks of rows taken from the front (high half) and back */
 } voxel_arg;
 
 #define RV_ROWS_PER_TAKE 8
+
+/* The next block of a shell's nblocks, or -1 when all are taken.  With two threads one takes
+ * from the front and the other from the back, so that each keeps about the same rows from shell
+ * to shell (their stencils, the previous shell's rows, stay in its own cache) while the meeting
+ * point balances the work. */
+static long take_block(atomic_ullong *st, long nblocks, int back)
+{
+    unsigned long long cur = atomic_load_explicit(st, memory_order_relaxed);
+    for (;;) {
+        unsigned long long f = cur >> 32, b = cur & 0xffffffffULL;
+        if ((long)(f + b) >= nblocks) return -1;
+        unsigned long long nxt = back ? cur + 1 : cur + (1ULL << 32);
+        if (atomic_compare_exchange_weak_explicit(st, &cur, nxt, memory_order_relaxed, memory_order_relaxed))
+            return back ? nblocks - 1 - (long)b : (long)f;
+    }
+}
 
 static void copy_out(rv_job *j, long x0, long x1);
 
@@ -276,12 +292,13 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
         /* Threads take blocks of neighbouring rows as they come free (rows of one block share
          * their stencils' cache lines; a fixed split left one thread waiting up to a fifth of the
-         * time). A row's result does not depend on which thread computes it. */
+         * time), two threads from either end (take_block). A row's result does not depend on
+         * which thread computes it. */
         const long nblocks = (x1 - x0 + RV_ROWS_PER_TAKE) / RV_ROWS_PER_TAKE;
-        atomic_long *next = &va->next[n - g->nmin];
+        atomic_ullong *next = &va->next[n - g->nmin];
         for (;;) {
-        long blk = atomic_fetch_add_explicit(next, 1, memory_order_relaxed);
-        if (blk >= nblocks) break;
+        long blk = take_block(next, nblocks, nth == 2 && tid == 1);
+        if (blk < 0) break;
         long d0 = x0 + blk * RV_ROWS_PER_TAKE, d1 = d0 + RV_ROWS_PER_TAKE - 1 < x1 ? d0 + RV_ROWS_PER_TAKE - 1 : x1;
         for (long dx = d0; dx <= d1; dx++) {
             long rem = n - labs(dx);
