@@ -6,6 +6,7 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "rv_batch.h"
 #include "rv_common.h"
@@ -445,6 +446,7 @@ typedef struct {
 struct rv_sub_arg {
     rv_geo geo;
     rv_face face[8];
+    double busy[2][2];       /* two threads: seconds each spent on its rows, by shell parity */
 };
 
 static inline int face_index(const int s[3])
@@ -624,6 +626,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     /* the row kernel indexes cells and face arrays with 32-bit offsets (x 8 floats) */
     long *fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
                    ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
+    double split = 0.5;
     for (long m = g->nmin; m <= g->nmax; m++) {
         long M = 3 * m, total = 0, acc = 0;
         int par = (int)(m & 1);
@@ -633,9 +636,19 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             long a1 = fc->hi[0] < M ? fc->hi[0] : M;
             for (long a = fc->lo[0]; a <= a1; a++) total += row_points(fc, M, a);
         }
-        /* contiguous runs of rows per thread, of about equal numbers of points, so that
-         * neighbouring rows share a core */
+        /* Contiguous runs of rows per thread, so that neighbouring rows (which share their
+         * stencils' cache lines) and the same rows from shell to shell stay on one core.  Two
+         * threads split the points in the ratio of their speeds on the previous shell (rows
+         * near the octant edges cost more, and a core may be slowed by others): an equal split
+         * left one thread waiting a tenth of the build.  Results do not depend on the split. */
         long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
+        if (nth == 2) {
+            long cut = (long)((double)total * split);
+            t0 = tid ? cut : 0;
+            t1 = tid ? total : cut;
+        }
+        struct timespec ts0;
+        clock_gettime(CLOCK_MONOTONIC, &ts0);
         for (int fi = 0; fi < 8; fi++) {
             rv_face *fc = &sa->face[fi];
             if (fc->empty) continue;
@@ -706,7 +719,22 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 bt->cnt = 0;
             }
         }
+        if (nth == 2) {
+            struct timespec ts1;
+            clock_gettime(CLOCK_MONOTONIC, &ts1);
+            sa->busy[m & 1][tid] = (double)(ts1.tv_sec - ts0.tv_sec) + 1e-9 * (double)(ts1.tv_nsec - ts0.tv_nsec);
+        }
         rv_barrier_wait(bar);
+        if (nth == 2) {
+            /* both threads compute the same next split from this shell's times (the other
+             * parity's slots are written only after the next barrier) */
+            double b0 = sa->busy[m & 1][0], b1 = sa->busy[m & 1][1];
+            if (b0 > 0.0 && b1 > 0.0) {
+                double r0 = split / b0, r1 = (1.0 - split) / b1;
+                double want = r0 / (r0 + r1);
+                split = 0.5 * split + 0.5 * (want < 0.2 ? 0.2 : (want > 0.8 ? 0.8 : want));
+            }
+        }
     }
     free(fb);
 }
