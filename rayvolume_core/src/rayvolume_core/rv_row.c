@@ -402,8 +402,10 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
                 rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, v);
                 pv = v;
             }
+            float wq[RV_ROW];
+            for (int i = 0; i < cnt; i++) wq[i] = wa[ia][i] * wb[ib][i];
             for (int ch = 0; ch < 4; ch++)
-                for (int i = 0; i < cnt; i++) cub[ch][i] += wa[ia][i] * wb[ib][i] * (pv[ch][i] - lin[ch][i]);
+                for (int i = 0; i < cnt; i++) cub[ch][i] += wq[i] * (pv[ch][i] - lin[ch][i]);
         }
 #undef RV_POINT
     rv_limit_rows(cnt, lin, cub, lo, hi, nocub);

@@ -306,8 +306,10 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
                     rv_gather_shift(pf, idx, vmask, delta, cnt, v);
                     pv = v;
                 }
+                float wq[RV_ROW];
+                for (int i = 0; i < cnt; i++) wq[i] = wa[ia][i] * wb4[ib][i];
                 for (int ch = 0; ch < 4; ch++)
-                    for (int i = 0; i < cnt; i++) cub[ch][i] += wa[ia][i] * wb4[ib][i] * (pv[ch][i] - lin[ch][i]);
+                    for (int i = 0; i < cnt; i++) cub[ch][i] += wq[i] * (pv[ch][i] - lin[ch][i]);
             }
         rv_limit_rows(cnt, lin, cub, lo, hi, NULL);
     }
