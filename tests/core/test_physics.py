@@ -106,12 +106,15 @@ def test_exact_reference_of_emitting_homogeneous_box():
 
 
 def test_results_do_not_depend_on_thread_count():
+    """Two threads take their own paths (shell rows from either end, the sub-grid's speed-ratio
+    split of each shell), three the shared ones: all must give the one-thread result bitwise."""
     ext, emi = smooth_volume()
     for interp, sub in METHODS:
         a = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=1)
-        b = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=3)
-        np.testing.assert_array_equal(a[0], b[0])
-        np.testing.assert_array_equal(a[1], b[1])
+        for threads in (2, 3):
+            b = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=threads)
+            np.testing.assert_array_equal(a[0], b[0])
+            np.testing.assert_array_equal(a[1], b[1])
 
 
 def test_exact_march_keeps_emission_proportional():
