@@ -254,14 +254,12 @@ RV_CLONES
 static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
                         long *fb_dy, long *fb_dz)
 {
-    const double *g = j->g;
-    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
+    const double f1 = c->f[1], f2 = c->f[2];
     const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
     const int32_t px = j->px, py = j->py, pz = j->pz;
     const int32_t xo = (int32_t)(c->e0[0] + c->dx) + 1;
     const int32_t is0 = (int32_t)c->s0;
-    const double w0c = (double)c->dx - f0;
-    double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW], w1[RV_ROW], w2[RV_ROW];
+    double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
     int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], yo[RV_ROW], zo[RV_ROW], is1[RV_ROW], is2[RV_ROW], ady[RV_ROW], adz[RV_ROW], nocub[RV_ROW];
     float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW], rpo[RV_ROW];
     /* the stencil points' distances from the distance array, as the general path reads them */
@@ -274,8 +272,6 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         /* clamped: beyond a few voxels only the sign of a coordinate matters */
         ady[i] = (int32_t)(labs(dy[i]) < 1024 ? labs(dy[i]) : 1024);
         adz[i] = (int32_t)(labs(dz[i]) < 1024 ? labs(dz[i]) : 1024);
-        w1[i] = y - f1;
-        w2[i] = z - f2;
         nocub[i] = 0;
     }
     for (int i = 0; i < cnt; i++) {
@@ -310,7 +306,6 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     /* one stencil point of every voxel: its cell index and its shift */
     int32_t idx[RV_ROW];
     float delta[RV_ROW], valid[RV_ROW];
-    int32_t oxa[RV_ROW], oya[RV_ROW], oza[RV_ROW];
     const int32_t adx = (int32_t)(labs(c->dx) < 1024 ? labs(c->dx) : 1024);
     const int clipped = j->clipped;
     const float corr = j->correct ? 1.0f : 0.0f;
@@ -336,9 +331,6 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         int in = !fail & (x >= 0) & (x < px) & (y >= 0) & (y < py) & (z >= 0) & (z < pz);                     \
         valid[i] = in ? 1.0f : 0.0f;                                                                          \
         idx[i] = in ? ((x * py + y) * pz + z) * 8 : 0;                                                        \
-        oxa[i] = ox;                                                                                          \
-        oya[i] = oy;                                                                                          \
-        oza[i] = oz;                                                                                          \
     }                                                                                                         \
     if (!clipped)                                                                                             \
         for (int i = 0; i < cnt; i++) {                                                                       \
@@ -347,8 +339,10 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         }                                                                                                     \
     else                                                                                                      \
         for (int i = 0; i < cnt; i++) {                                                                       \
-            double dq = rv_len_g(g, w0c + (double)oxa[i], w1[i] + (double)oya[i], w2[i] + (double)oza[i]);    \
-            delta[i] = corr * (dq >= rp[i] ? rv_clip_len(rp[i], dq, cs, ce) : -rv_clip_len(dq, rp[i], cs, ce)); \
+            /* clipped to the range in world distance, as rv_batch.c does */                                  \
+            double rq = (double)rad[idx[i] >> 3] + j->rad0;                                                   \
+            float d = rq >= rp[i] ? rv_clip_len(rp[i], rq, cs, ce) : -rv_clip_len(rq, rp[i], cs, ce);          \
+            delta[i] = valid[i] > 0.0f ? corr * d : 0.0f;                                                     \
         }
 
     /* The linear triangle is part of the 4x4 block: its central 2x2 holds (A, B), (A+1, B),
