@@ -626,6 +626,12 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     /* the row kernel indexes cells and face arrays with 32-bit offsets (x 8 floats) */
     long *fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
                    ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
+    rv_subrow_soa soa;
+    if (fb && rv_subrow_soa_init(&soa, wbmax) != 0) {
+        /* (the general path does without) */
+        free(fb);
+        fb = NULL;
+    }
     double split = 0.5;
     for (long m = g->nmin; m <= g->nmax; m++) {
         long M = 3 * m, total = 0, acc = 0;
@@ -669,7 +675,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                     rv_subrow_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]},
                                         {fs[0], fs[1], fs[2]}, m, a,
                                         {fc->lo[0], fc->lo[1], fc->lo[2]}, {fc->hi[0], fc->hi[1], fc->hi[2]},
-                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1]};
+                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1], fc->rad[par ^ 1], &soa};
                     long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
                     for (long q = 0; q < nfb; q++) {
                         long b = fb[q], c = M - a - b;
@@ -736,6 +742,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             }
         }
     }
+    if (fb) rv_subrow_soa_free(&soa);
     free(fb);
 }
 

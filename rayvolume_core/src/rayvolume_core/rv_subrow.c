@@ -2,15 +2,286 @@
  *
  * The same scheme as the batched general path (batch_add_sub + rv_batch_run in rv_persp.c), in
  * structure-of-arrays stages that vectorize: geometry in double, the point's own medium sampled
- * trilinearly at thirds of a voxel (eight corners gathered by 8x8 transposes), the stencil on the
- * previous shell's face array addressed relative to the point, then shifts, blend, limiter and
- * step in float.  Points whose stencil leaves their octant (on the planes through the eye, or
- * needing the cubic block unfolded across an octant edge) are handed back to the general path. */
+ * trilinearly at thirds of a voxel (eight corners gathered by 8x8 transposes), then the stencil,
+ * eight points at a time in registers (stencil_group): the previous shell's rows are transposed
+ * once into channel planes (soa_row), where the crossing points of neighbouring points of a row
+ * are neighbouring columns, so each stencil point of eight points is one load per plane; shifts,
+ * blend and limiter follow; then the step in float.  Points whose stencil leaves their octant (on
+ * the planes through the eye, or needing the cubic block unfolded across an octant edge) are
+ * handed back to the general path. */
+#include <limits.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "rv_row.h"
 #include "rv_subrow.h"
+
+int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax)
+{
+    /* whole cache lines per plane; room for the pad before the row, and after it for the pad
+     * and a group of eight points whose last block starts at its last column */
+    s->cstride = (wbmax + 2 * RV_SOA_PAD + 16 + 15) / 16 * 16;
+    s->data = rv_alloc_lines((size_t)RV_SOA_SLOTS * RV_SOA_PLANES * s->cstride * sizeof(float));
+    if (!s->data) return -1;
+    for (int k = 0; k < RV_SOA_SLOTS; k++) {
+        s->key_m[k] = LONG_MIN;
+        s->key_a[k] = 0;
+        s->key_prev[k] = NULL;
+        s->used0[k] = 0;
+        s->used1[k] = -1;
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
+            float *pl = s->data + ((size_t)k * RV_SOA_PLANES + ch) * s->cstride, v = ch == 3 ? 1.0f : 0.0f;
+            for (long q = 0; q < s->cstride; q++) pl[q] = v;
+        }
+    }
+    return 0;
+}
+
+void rv_subrow_soa_free(rv_subrow_soa *s)
+{
+    free(s->data);
+    s->data = NULL;
+}
+
+/* Row ap of the previous shell (3 (m - 1)) as channel planes: the pointer to column 0 (b = lo1)
+ * of the first plane. */
+RV_CLONES
+static const float *soa_row(const rv_subrow_ctx *c, long ap)
+{
+    rv_subrow_soa *s = c->soa;
+    const long cs = s->cstride;
+    const int k = (int)(ap & (RV_SOA_SLOTS - 1));
+    float *row = s->data + (size_t)k * RV_SOA_PLANES * cs + RV_SOA_PAD;
+    if (s->key_m[k] == c->m && s->key_a[k] == ap && s->key_prev[k] == c->prev) return row;
+    s->key_m[k] = c->m;
+    s->key_a[k] = ap;
+    s->key_prev[k] = c->prev;
+    /* the points the previous shell computed in this row: b in the face's range, c = M' - ap - b too */
+    const long Mq = 3 * (c->m - 1);
+    long b0 = c->lo[1], b1 = c->hi[1];
+    if (ap < c->lo[0] || ap > c->hi[0] || ap > Mq) {
+        b0 = 1;
+        b1 = 0;
+    } else {
+        if (Mq - ap - c->hi[2] > b0) b0 = Mq - ap - c->hi[2];
+        if (Mq - ap - c->lo[2] < b1) b1 = Mq - ap - c->lo[2];
+    }
+    /* vacuum around them: the columns the slot's last row used and this one does not */
+    const long v0 = b1 < b0 ? 0 : b0 - c->lo[1], v1 = b1 < b0 ? -1 : b1 - c->lo[1];
+    const long u0 = s->used0[k], u1 = s->used1[k];
+    for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
+        float *pl = row + ch * cs, v = ch == 3 ? 1.0f : 0.0f;
+        for (long q = u0; q <= u1 && q < v0; q++) pl[q] = v;
+        for (long q = v1 + 1 > u0 ? v1 + 1 : u0; q <= u1; q++) pl[q] = v;
+    }
+    s->used0[k] = v0;
+    s->used1[k] = v1;
+    if (b1 < b0) return row;
+    const rv_cell *src = c->prev + (ap - c->lo[0]) * c->wb + (b0 - c->lo[1]);
+    float *dst0 = row + (b0 - c->lo[1]);
+    long n = b1 - b0 + 1, q = 0;
+    for (; q + 8 <= n; q += 8) {
+        const float *sp[8];
+        float *dp[8];
+        for (int p = 0; p < 8; p++) sp[p] = (const float *)&src[q + p];
+        for (int ch = 0; ch < 8; ch++) dp[ch] = dst0 + ch * cs + q;
+        rv_transpose8(sp, dp);
+    }
+    for (; q < n; q++) {
+        const float *sp = (const float *)&src[q];
+        for (int ch = 0; ch < 8; ch++) dst0[ch * cs + q] = sp[ch];
+    }
+    memcpy(dst0 + 8 * cs, c->prev_rad + (ap - c->lo[0]) * c->wb + (b0 - c->lo[1]), (size_t)n * sizeof(float));
+    return row;
+}
+
+#define RV_AI static inline __attribute__((always_inline))
+#define RV_SEL8(m, a, b) ((rv_v8)(((rv_i8)(a) & (m)) | ((rv_i8)(b) & ~(m))))
+#define RV_MAX0(x) ((rv_v8)((rv_i8)(x) & ((x) > 0.0f)))    /* x > 0 ? x : 0, NaN to 0 */
+
+/* Stencil point (ia, ib) of the 4x4 blocks of eight points (from i0), all planes: neighbouring
+ * columns of one row (kind 1); the same but one column back where back is set, after the
+ * crossing points fell behind by a lattice step (kind 2); point by point (kind 0). */
+RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int32_t *cb, int i0, int kind,
+                 const rv_i8 *back, int ia, int ib, rv_v8 v[RV_SOA_PLANES])
+{
+    const float *src = rows[rr[i0] + ia] + cb[i0] + ib;
+    if (kind == 1) {
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) memcpy(&v[ch], src + ch * cs, sizeof v[ch]);
+    } else if (kind == 2) {
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
+            rv_v8 y;
+            memcpy(&v[ch], src + ch * cs, sizeof v[ch]);
+            memcpy(&y, src + ch * cs - 1, sizeof y);
+            v[ch] = RV_SEL8(*back, y, v[ch]);
+        }
+    } else {
+        float tile[RV_SOA_PLANES][8];
+        for (int p = 0; p < 8; p++) {
+            const float *sp = rows[rr[i0 + p] + ia] + cb[i0 + p] + ib;
+            for (int ch = 0; ch < RV_SOA_PLANES; ch++) tile[ch][p] = sp[ch * cs];
+        }
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) memcpy(&v[ch], tile[ch], sizeof v[ch]);
+    }
+}
+
+/* Stencil planes v shifted by d to the crossing point's distance, through the stencil point's
+ * medium (as rv_gather_shift does): the shifted (C, t) into s.  Thin media, the common case, take
+ * the series alone. */
+RV_AI void shift8(const rv_v8 v[RV_SOA_PLANES], const rv_v8 *dp, rv_v8 s[4])
+{
+    const rv_v8 d = *dp;
+    const rv_v8 one = {1, 1, 1, 1, 1, 1, 1, 1}, fmax = one * FLT_MAX;
+    rv_v8 x = v[4] * d, e, gg;
+    rv_i8 big = (x >= 0.25f) | (x <= -0.25f);
+    uint64_t bw[4];
+    memcpy(bw, &big, sizeof bw);
+    if (bw[0] | bw[1] | bw[2] | bw[3]) {
+        for (int p = 0; p < 8; p++) {
+            float ep, gp;
+            rv_expm1_div(x[p], &ep, &gp);
+            e[p] = ep;
+            gg[p] = gp;
+        }
+    } else {
+        e = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
+            x * (1.0f / 5040))))));
+        gg = 1.0f + x * e;
+    }
+    rv_v8 k2 = v[3] * d * e, ts = v[3] * gg;
+    for (int ch = 0; ch < 3; ch++) {
+        rv_v8 a = v[ch] - k2 * v[5 + ch];
+        a = RV_SEL8(a < fmax, a, fmax);
+        s[ch] = RV_MAX0(a);
+    }
+    s[3] = RV_SEL8(ts > one, one, ts);
+}
+
+/* The shifts of stencil point k = 4 ia + ib (planes v) of the eight points from i0, to their
+ * crossing points' distances r0: from the distances the previous shell stored (plane 8), unless a
+ * clipped view gives them (dclip). */
+RV_AI void shift_of(const rv_v8 v[RV_SOA_PLANES], int k, float dclip[16][RV_ROW], int i0, float corr,
+                    const rv_v8 *r0, rv_v8 *d)
+{
+    if (dclip) memcpy(d, &dclip[k][i0], sizeof *d);
+    else *d = corr * (v[8] - *r0);
+}
+
+/* Eight points (from i0) of the row, from their stencils to the interpolated (C, t) and medium at
+ * their crossing points (lin[0-3], lin[4-7]); cubic: the 4x4 Catmull-Rom block relative to the
+ * linear value, limited (rv_limit_rows).  All in registers: the bulk of a sub-grid build. */
+RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb,
+                         int kind, int cubic, const float *dnf, const float *wt1, const float *wt2,
+                         float wa[4][RV_ROW], float wb[4][RV_ROW], const float *rpo, float corr,
+                         float dclip[16][RV_ROW], float lin[8][RV_ROW])
+{
+    rv_i8 back = {0};
+    if (kind == 2) {
+        memcpy(&back, &cb[i0], sizeof back);
+        back = back != cb[i0] + (rv_i8){0, 1, 2, 3, 4, 5, 6, 7};
+    }
+    rv_v8 r0, dn, w1, w2, v[RV_SOA_PLANES];
+    memcpy(&r0, &rpo[i0], sizeof r0);
+    memcpy(&dn, &dnf[i0], sizeof dn);
+    memcpy(&w1, &wt1[i0], sizeof w1);
+    memcpy(&w2, &wt2[i0], sizeof w2);
+    const rv_i8 down = dn > 0.0f;
+    /* the triangle: up (A, B), (A+1, B), (A, B+1); down (A+1, B+1), (A+1, B), (A, B+1), as
+     * blocks (1, 1) or (2, 2), (2, 1), (1, 2); cubic shifts the central 2x2, which holds both */
+    /* S: shifted (C, t) of blocks (1, 1), (2, 1), (1, 2), (2, 2); V0, Md[0]: the triangle's first
+     * point's, Md[1], Md[2]: the other two's medium */
+    rv_v8 S[4][4], Md[4][4], V0[4], d, d3;
+    if (cubic) {
+        for (int q = 0; q < 4; q++) {
+            int ia = 1 + (q & 1), ib = 1 + (q >> 1);
+            load8(rows, cs, rr, cb, i0, kind, &back, ia, ib, v);
+            shift_of(v, 4 * ia + ib, dclip, i0, corr, &r0, &d);
+            shift8(v, &d, S[q]);
+            for (int ch = 0; ch < 4; ch++) Md[q][ch] = v[4 + ch];
+        }
+        for (int ch = 0; ch < 4; ch++) {
+            V0[ch] = RV_SEL8(down, S[3][ch], S[0][ch]);
+            Md[0][ch] = RV_SEL8(down, Md[3][ch], Md[0][ch]);
+        }
+    } else {
+        rv_v8 u[RV_SOA_PLANES];
+        load8(rows, cs, rr, cb, i0, kind, &back, 1, 1, v);
+        load8(rows, cs, rr, cb, i0, kind, &back, 2, 2, u);
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) v[ch] = RV_SEL8(down, u[ch], v[ch]);
+        shift_of(v, 5, dclip, i0, corr, &r0, &d);
+        shift_of(v, 10, dclip, i0, corr, &r0, &d3);
+        d = RV_SEL8(down, d3, d);
+        shift8(v, &d, V0);
+        for (int ch = 0; ch < 4; ch++) Md[0][ch] = v[4 + ch];
+        load8(rows, cs, rr, cb, i0, kind, &back, 2, 1, v);
+        shift_of(v, 9, dclip, i0, corr, &r0, &d);
+        shift8(v, &d, S[1]);
+        for (int ch = 0; ch < 4; ch++) Md[1][ch] = v[4 + ch];
+        load8(rows, cs, rr, cb, i0, kind, &back, 1, 2, v);
+        shift_of(v, 6, dclip, i0, corr, &r0, &d);
+        shift8(v, &d, S[2]);
+        for (int ch = 0; ch < 4; ch++) Md[2][ch] = v[4 + ch];
+    }
+    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; the medium as a
+     * sum of non-negative terms (see cubic_chunk in rv_row.c) */
+    rv_v8 L[4], w0 = 1.0f - w1 - w2;
+    w0 = RV_MAX0(w0);
+    for (int ch = 0; ch < 4; ch++) {
+        rv_v8 x = V0[ch] + w1 * (S[1][ch] - V0[ch]) + w2 * (S[2][ch] - V0[ch]);
+        L[ch] = RV_MAX0(x);
+        rv_v8 m = w0 * Md[0][ch] + w1 * Md[1][ch] + w2 * Md[2][ch];
+        m = RV_MAX0(m);
+        memcpy(&lin[4 + ch][i0], &m, sizeof m);
+    }
+    if (!cubic) {
+        for (int ch = 0; ch < 4; ch++) memcpy(&lin[ch][i0], &L[ch], sizeof L[ch]);
+        return;
+    }
+    rv_v8 wav[4], wbv[4], lo[4], hi[4], acc[4] = {{0}, {0}, {0}, {0}};
+    for (int k = 0; k < 4; k++) {
+        memcpy(&wav[k], &wa[k][i0], sizeof wav[k]);
+        memcpy(&wbv[k], &wb[k][i0], sizeof wbv[k]);
+    }
+    for (int ch = 0; ch < 4; ch++) {
+        rv_v8 x = S[1][ch], y = S[2][ch], v0 = V0[ch];
+        rv_v8 l = RV_SEL8(x < y, x, y), h = RV_SEL8(x > y, x, y);
+        lo[ch] = RV_SEL8(v0 < l, v0, l);
+        hi[ch] = RV_SEL8(v0 > h, v0, h);
+    }
+    /* the 4x4 block, relative to the linear value: values close together lose less to rounding */
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++) {
+            rv_v8 w = wav[ia] * wbv[ib], s[4];
+            if (ia >= 1 && ia <= 2 && ib >= 1 && ib <= 2) {
+                for (int ch = 0; ch < 4; ch++) acc[ch] += w * (S[(ia - 1) + 2 * (ib - 1)][ch] - L[ch]);
+                continue;
+            }
+            load8(rows, cs, rr, cb, i0, kind, &back, ia, ib, v);
+            shift_of(v, 4 * ia + ib, dclip, i0, corr, &r0, &d);
+            shift8(v, &d, s);
+            for (int ch = 0; ch < 4; ch++) acc[ch] += w * (s[ch] - L[ch]);
+        }
+    /* the limiter: one blend factor towards the cubic value for all four channels */
+    const rv_v8 one = {1, 1, 1, 1, 1, 1, 1, 1};
+    rv_v8 th = one;
+    for (int ch = 0; ch < 4; ch++) {
+        rv_v8 d = acc[ch], cv = L[ch] + d;
+        rv_i8 pos = d > 0.0f, neg = d < 0.0f;
+        rv_v8 ds = RV_SEL8(pos | neg, d, one);
+        rv_v8 bound = RV_SEL8(pos, hi[ch], lo[ch]);
+        rv_v8 f = (bound - L[ch]) / ds;
+        rv_i8 over = (pos & (cv > hi[ch])) | (neg & (cv < lo[ch]));
+        rv_v8 a = RV_SEL8(over, f, one);
+        th = RV_SEL8(a < th, a, th);
+    }
+    th = RV_MAX0(th);
+    for (int ch = 0; ch < 4; ch++) {
+        rv_v8 x = L[ch] + th * acc[ch];
+        x = RV_SEL8(x < lo[ch], lo[ch], RV_SEL8(x > hi[ch], hi[ch], x));
+        memcpy(&lin[ch][i0], &x, sizeof x);
+    }
+}
 
 RV_CLONES
 static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt, long *fb_b)
@@ -21,17 +292,12 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const long M = 3 * c->m, a = c->a;
     const double dm = (double)(c->m - 1), dn = (double)c->m, Mp = (double)(M - 3);
     const int cubic = j->interp == RV_CUBIC;
-    const int32_t wb = (int32_t)c->wb;
-    /* the stencil's first coordinate a + ra must lie in the face's range */
-    const long ral = c->lo[0] - a, rah = c->hi[0] - a;
-    const int32_t ra_lo = (int32_t)(ral < -1024 ? -1024 : ral), ra_hi = (int32_t)(rah > 1024 ? 1024 : rah);
-    const int32_t cr = (int32_t)(c->hi[2] - c->lo[2]);
 
     double w0[RV_ROW], w1[RV_ROW], w2[RV_ROW], rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
-    int32_t A[RV_ROW], B[RV_ROW], pidx[RV_ROW], bl[RV_ROW], bh[RV_ROW], cl[RV_ROW];
+    int32_t A[RV_ROW], B[RV_ROW];
     float dstep[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW], wa[4][RV_ROW], wb4[4][RV_ROW];
     double fA[RV_ROW], fB[RV_ROW];
-    const long lo0 = c->lo[0], lo1 = c->lo[1], lo2 = c->lo[2], hi1 = c->hi[1], wbl = c->wb;
+    const long lo1 = c->lo[1];
     const double rad0 = j->rad0;
     /* a zero coordinate takes the eye's side; another side than the face's: general path */
     const double x0 = fs0 * (double)a / 3.0 - f0;
@@ -66,14 +332,10 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         rp[i] = r - r * inv;
         u0[i] = v0 - fa;
         u1[i] = v1 - fb;
-        /* relative to the point, clamped: beyond that only "outside the face" matters */
+        /* relative to the point, clamped: beyond that only "outside the face" matters (cb) */
         double ar = fa - da, br = fb - U1;
         A[i] = (int32_t)(ar < -1024.0 ? -1024.0 : (ar > 1024.0 ? 1024.0 : ar));
         B[i] = (int32_t)(br < -1024.0 ? -1024.0 : (br > 1024.0 ? 1024.0 : br));
-        pidx[i] = (int32_t)((a - lo0) * wbl + (b - lo1));
-        bl[i] = (int32_t)(lo1 - b);
-        bh[i] = (int32_t)(hi1 - b);
-        cl[i] = (int32_t)(cc - lo2);
     }
     for (int i = 0; i < cnt; i++) c->cur_rad[bs[i] - lo1] = (float)(rv[i] - rad0);
     long nfb = 0;
@@ -89,6 +351,23 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         fbf[i] = other | edge | out;
         anyfb |= fbf[i];
     }
+    /* The stencil's rows: a + A - 1 + ia, ia in [0, 3] (cubic) or [1, 2] (linear), for the points
+     * kept; a point whose rows would not fit the cache beside the others' goes to the general path
+     * (none does: A varies by one or two along a row). */
+    const int ia_min = cubic ? 0 : 1, ia_max = cubic ? 3 : 2;
+    long Rlo = LONG_MAX, Rhi = LONG_MIN;
+    for (int i = 0; i < cnt; i++)
+        if (!fbf[i]) Rlo = a + A[i] - 1 < Rlo ? a + A[i] - 1 : Rlo;
+    if (Rlo == LONG_MAX) Rlo = a - 1;
+    for (int i = 0; i < cnt; i++) {
+        long r = a + A[i] - 1;
+        if (!fbf[i] && r - Rlo > RV_SOA_SLOTS - 1 - ia_max) {
+            fbf[i] = 1;
+            anyfb = 1;
+        }
+        if (!fbf[i]) Rhi = r > Rhi ? r : Rhi;
+    }
+    if (Rhi < Rlo) Rhi = Rlo;
     if (anyfb)
         for (int i = 0; i < cnt; i++)
             if (fbf[i]) fb_b[nfb++] = bs[i];
@@ -183,137 +462,82 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
                 for (int ch = 0; ch < 4; ch++) om[ch][i] += cw[k][i] * cf[cidx[k][i] + ch];
     }
 
-    /* one stencil point (ra, rb) of every point, relative: index in the previous face array, and
-     * its shift; a point outside the face's ranges is vacuum */
-    const float *pf = (const float *)c->prev;
+    /* the stencil: block (ia, ib) of point i is row rows[rr[i] + ia], column cb[i] + ib (points
+     * handed back read anywhere in bounds) */
+    const long cs = c->soa->cstride;
+    const float *rows[RV_SOA_SLOTS];
+    for (long k = ia_min; k <= Rhi - Rlo + ia_max; k++) rows[k] = soa_row(c, Rlo + k);
+    int32_t rr[RV_ROW], cb[RV_ROW];
+    unsigned char uni[RV_ROW / 8];
+    /* (a column past cbmax, at least wb, reads vacuum there as it would past it) */
+    const int32_t cbmax = (int32_t)(cs - RV_SOA_PAD - 11);
+    /* (a point handed back takes its neighbour's row, so as not to break up its group) */
+    int32_t rlast = 0;
+    for (int i = 0; i < cnt; i++) {
+        int32_t col = (int32_t)(bs[i] - lo1) + B[i] - 1;
+        rlast = fbf[i] ? rlast : (int32_t)(a + A[i] - 1 - Rlo);
+        rr[i] = rlast;
+        cb[i] = col < -RV_SOA_PAD ? -RV_SOA_PAD : (col > cbmax ? cbmax : col);
+    }
+    /* the last group filled up with the columns after the last point (within the plane) */
+    const int cnt8 = (cnt + 7) & ~7;
+    for (int i = cnt; i < cnt8; i++) {
+        rr[i] = rr[cnt - 1];
+        cb[i] = cb[cnt - 1] + (i - cnt + 1);
+    }
+    for (int i = 0; i + 8 <= cnt8; i += 8) {
+        int row = 1, next = 1, back = 1;
+        for (int p = 1; p < 8; p++) {
+            int32_t d = cb[i + p] - cb[i] - p;
+            row &= rr[i + p] == rr[i];
+            next &= d == 0;
+            /* at most one step back, and never before column -RV_SOA_PAD */
+            back &= (d == 0) | (d == -1);
+        }
+        back &= cb[i] > -RV_SOA_PAD;
+        uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
+    }
     const int clipped = j->clipped;
     const float corr = j->correct ? 1.0f : 0.0f;
-    const double cs = j->clip_start, ce = j->clip_end;
-    int32_t idx[RV_ROW];
-    float delta[RV_ROW], valid[RV_ROW];
-    /* Unclipped, the shift rq - rp = (rv - rp) + (rq - rv) is computed in float as
-     * rq - rv = num / (rv (1 + rq / rv)), num = 2 w.G.o + o.G.o with o the stencil point's offset
-     * from the point w: no cancellation and no double square root per stencil point.  o is linear
-     * in the stencil's (ra, rb), o = ra ea + rb eb + oc, so num is a quadratic in them. */
-    float n0[RV_ROW], na[RV_ROW], nb[RV_ROW], irv2[RV_ROW], rvf[RV_ROW], dsf[RV_ROW];
-    const double ea[3] = {fs0 / 3.0, 0.0, -fs2 / 3.0}, eb[3] = {0.0, fs1 / 3.0, -fs2 / 3.0}, oc[3] = {0.0, 0.0, -fs2};
-    double Gea[3], Geb[3], Goc[3];
-    for (int r = 0; r < 3; r++) {
-        Gea[r] = g[3 * r] * ea[0] + g[3 * r + 1] * ea[1] + g[3 * r + 2] * ea[2];
-        Geb[r] = g[3 * r] * eb[0] + g[3 * r + 1] * eb[1] + g[3 * r + 2] * eb[2];
-        Goc[r] = g[3 * r] * oc[0] + g[3 * r + 1] * oc[1] + g[3 * r + 2] * oc[2];
+    /* the last group's extra lanes computed from zeros, and dropped */
+    float rpo[RV_ROW], lin[8][RV_ROW];
+    for (int i = 0; i < cnt; i++) rpo[i] = (float)(rp[i] - rad0);
+    for (int i = cnt; i < cnt8; i++) {
+        rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
+        for (int k = 0; k < 4; k++) wa[k][i] = wb4[k][i] = 0.0f;
     }
-    const float naa = (float)(ea[0] * Gea[0] + ea[1] * Gea[1] + ea[2] * Gea[2]);
-    const float nab = (float)(2.0 * (ea[0] * Geb[0] + ea[1] * Geb[1] + ea[2] * Geb[2]));
-    const float nbb = (float)(eb[0] * Geb[0] + eb[1] * Geb[1] + eb[2] * Geb[2]);
-    const double eoa = 2.0 * (ea[0] * Goc[0] + ea[1] * Goc[1] + ea[2] * Goc[2]);
-    const double eob = 2.0 * (eb[0] * Goc[0] + eb[1] * Goc[1] + eb[2] * Goc[2]);
-    const double ooc = oc[0] * Goc[0] + oc[1] * Goc[1] + oc[2] * Goc[2];
-    int allv = 1;
-    for (int i = 0; i < cnt; i++) {
-        /* G w . v = w . G v (G symmetric) */
-        double wa_ = w0[i] * Gea[0] + w1[i] * Gea[1] + w2[i] * Gea[2];
-        double wb_ = w0[i] * Geb[0] + w1[i] * Geb[1] + w2[i] * Geb[2];
-        double wo_ = w0[i] * Goc[0] + w1[i] * Goc[1] + w2[i] * Goc[2];
-        n0[i] = (float)(2.0 * wo_ + ooc);
-        na[i] = (float)(2.0 * wa_ + eoa);
-        nb[i] = (float)(2.0 * wb_ + eob);
-        float rf = (float)rv[i];
-        irv2[i] = 1.0f / (rf * rf);      /* 0 beyond 1e19 voxels: the shift is then linear in num */
-        rvf[i] = (float)rv[i];
-        dsf[i] = (float)(rv[i] - rp[i]);
-        /* the whole 4x4 block (which holds the triangle) inside the face's ranges */
-        int32_t s2 = A[i] + B[i];
-        allv &= (A[i] - 1 >= ra_lo) & (A[i] + 2 <= ra_hi) & (B[i] - 1 >= bl[i]) & (B[i] + 2 <= bh[i]) &
-                (cl[i] - 7 - s2 >= 0) & (cl[i] - 1 - s2 <= cr);
-    }
-    const float *vmask = allv ? NULL : valid;
-#define RV_SUBPOINT(RA, RB)                                                                                   \
-    if (!allv)                                                                                                \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            int32_t ra = (RA), rb = (RB), rc = -3 - ra - rb;                                                  \
-            int32_t cq = cl[i] + rc;                                                                          \
-            int in = (ra >= ra_lo) & (ra <= ra_hi) & (rb >= bl[i]) & (rb <= bh[i]) & (cq >= 0) & (cq <= cr);   \
-            valid[i] = in ? 1.0f : 0.0f;                                                                      \
-            idx[i] = in ? (pidx[i] + ra * wb + rb) * 8 : 0;                                                   \
-        }                                                                                                     \
-    else                                                                                                      \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            int32_t ra = (RA), rb = (RB);                                                                     \
-            idx[i] = (pidx[i] + ra * wb + rb) * 8;                                                            \
-        }                                                                                                     \
-    if (!clipped)                                                                                             \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            float ra = (float)(RA), rb = (float)(RB);                                                         \
-            float num = n0[i] + ra * (na[i] + naa * ra + nab * rb) + rb * (nb[i] + nbb * rb);                \
-            float q = 1.0f + num * irv2[i];                                                                   \
-            float sq = sqrtf(q > 0.0f ? q : 0.0f);                                                            \
-            delta[i] = corr * (dsf[i] + num / (rvf[i] * (1.0f + sq)));                                        \
-        }                                                                                                     \
-    else                                                                                                      \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            int32_t ra = (RA), rb = (RB), rc = -3 - ra - rb;                                                  \
-            double rq = rv_len_g(g, w0[i] + fs0 * ra * (1.0 / 3.0), w1[i] + fs1 * rb * (1.0 / 3.0),            \
-                                 w2[i] + fs2 * rc * (1.0 / 3.0));                                             \
-            delta[i] = corr * (rq >= rp[i] ? rv_clip_len(rp[i], rq, cs, ce) : -rv_clip_len(rq, rp[i], cs, ce)); \
-        }
-
-    /* the linear triangle: up (A, B), (A+1, B), (A, B+1); down (A+1, B+1), (A+1, B), (A, B+1).
-     * Cubic gathers the block's central 2x2 first, which holds both halves. */
-    float p[4][8][RV_ROW], lin[8][RV_ROW], lo[4][RV_ROW], hi[4][RV_ROW];
-    if (cubic) {
-        for (int q = 0; q < 4; q++) {
-            int ia = q & 1, ib = q >> 1;
-            RV_SUBPOINT(A[i] + ia, B[i] + ib)
-            rv_gather_shift(pf, idx, vmask, delta, cnt, p[q]);
-        }
-    } else {
-        RV_SUBPOINT(A[i] + (int32_t)dnf[i], B[i] + (int32_t)dnf[i])
-        rv_gather_shift(pf, idx, vmask, delta, cnt, p[0]);
-        RV_SUBPOINT(A[i] + 1, B[i])
-        rv_gather_shift(pf, idx, vmask, delta, cnt, p[1]);
-        RV_SUBPOINT(A[i], B[i] + 1)
-        rv_gather_shift(pf, idx, vmask, delta, cnt, p[2]);
-    }
-    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly */
-    for (int ch = 0; ch < 8; ch++)
-        for (int i = 0; i < cnt; i++) {
-            float v0 = cubic && dnf[i] > 0.0f ? p[3][ch][i] : p[0][ch][i];
-            float w0 = 1.0f - wt1[i] - wt2[i];
-            /* the medium as a sum of non-negative terms (see cubic_chunk in rv_row.c) */
-            float x = ch < 4 ? v0 + wt1[i] * (p[1][ch][i] - v0) + wt2[i] * (p[2][ch][i] - v0)
-                             : (w0 > 0.0f ? w0 : 0.0f) * v0 + wt1[i] * p[1][ch][i] + wt2[i] * p[2][ch][i];
-            lin[ch][i] = x > 0.0f ? x : 0.0f;
-        }
-    if (cubic) {
-        for (int ch = 0; ch < 4; ch++)
+    /* A clipped view shifts by clipped lengths, from each stencil point's exact distance. */
+    float dclip[16][RV_ROW];
+    if (clipped) {
+        const double cs_ = j->clip_start, ce = j->clip_end;
+        for (int k = 0; k < 16; k++) {
+            int ia = k >> 2, ib = k & 3;
+            if (!cubic && !((ia == 1 || ia == 2) && (ib == 1 || ib == 2))) continue;
             for (int i = 0; i < cnt; i++) {
-                float v0 = dnf[i] > 0.0f ? p[3][ch][i] : p[0][ch][i], x = p[1][ch][i], y = p[2][ch][i];
-                float l = x < y ? x : y, h = x > y ? x : y;
-                lo[ch][i] = v0 < l ? v0 : l;
-                hi[ch][i] = v0 > h ? v0 : h;
+                int32_t ra = A[i] - 1 + ia, rb = B[i] - 1 + ib, rc = -3 - ra - rb;
+                double rq = rv_len_g(g, w0[i] + fs0 * ra * (1.0 / 3.0), w1[i] + fs1 * rb * (1.0 / 3.0),
+                                     w2[i] + fs2 * rc * (1.0 / 3.0));
+                dclip[k][i] = corr * (rq >= rp[i] ? rv_clip_len(rp[i], rq, cs_, ce) : -rv_clip_len(rq, rp[i], cs_, ce));
             }
-        /* the 4x4 block, relative to the linear value: values close together lose less to rounding */
-        float cub[4][RV_ROW], v[8][RV_ROW];
-        memset(cub, 0, sizeof cub);
-        for (int ia = 0; ia < 4; ia++)
-            for (int ib = 0; ib < 4; ib++) {
-                float (*pv)[RV_ROW];
-                if (ia >= 1 && ia <= 2 && ib >= 1 && ib <= 2) {
-                    pv = p[(ia - 1) + 2 * (ib - 1)];
-                } else {
-                    RV_SUBPOINT(A[i] - 1 + ia, B[i] - 1 + ib)
-                    rv_gather_shift(pf, idx, vmask, delta, cnt, v);
-                    pv = v;
-                }
-                float wq[RV_ROW];
-                for (int i = 0; i < cnt; i++) wq[i] = wa[ia][i] * wb4[ib][i];
-                for (int ch = 0; ch < 4; ch++)
-                    for (int i = 0; i < cnt; i++) cub[ch][i] += wq[i] * (pv[ch][i] - lin[ch][i]);
-            }
-        rv_limit_rows(cnt, lin, cub, lo, hi, NULL);
+            for (int i = cnt; i < cnt8; i++) dclip[k][i] = 0.0f;
+        }
     }
-#undef RV_SUBPOINT
+    float (*dc)[RV_ROW] = clipped ? dclip : NULL;
+    /* (a copy of stencil_group per method and kind of group, each unrolled for it) */
+    for (int i0 = 0; i0 < cnt8; i0 += 8) {
+        int kind = uni[i0 >> 3];
+#define RV_GROUP(K, CUB) stencil_group(rows, cs, i0, rr, cb, K, CUB, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, lin)
+        if (cubic) {
+            if (kind == 1) RV_GROUP(1, 1);
+            else if (kind == 2) RV_GROUP(2, 1);
+            else RV_GROUP(0, 1);
+        } else {
+            if (kind == 1) RV_GROUP(1, 0);
+            else if (kind == 2) RV_GROUP(2, 0);
+            else RV_GROUP(0, 0);
+        }
+#undef RV_GROUP
+    }
 
     /* the step from the crossing point to the point through the trapezoid medium */
     float res[4][RV_ROW];

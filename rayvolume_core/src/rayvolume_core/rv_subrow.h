@@ -4,6 +4,26 @@
 
 #include "rv_common.h"
 
+/* The previous shell's rows as channel planes, a few at a time, for one thread: a row a' holds
+ * 9 planes (C, t, medium, distance from the eye minus rad0) of cstride floats, the face's b range
+ * plus RV_SOA_PAD vacuum columns before it and more after; points outside the face read vacuum.  Rows are kept by a' mod RV_SOA_SLOTS, so
+ * that neighbouring rows (which share their stencils) transpose each row once per shell. */
+#define RV_SOA_PAD 8
+#define RV_SOA_PLANES 9
+#define RV_SOA_SLOTS 16
+
+typedef struct {
+    long cstride;
+    float *data;
+    long key_m[RV_SOA_SLOTS], key_a[RV_SOA_SLOTS];
+    const void *key_prev[RV_SOA_SLOTS];
+    long used0[RV_SOA_SLOTS], used1[RV_SOA_SLOTS];   /* the columns not vacuum */
+} rv_subrow_soa;
+
+/* Room for rows of up to wbmax points; 0, or -1 when out of memory. */
+int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax);
+void rv_subrow_soa_free(rv_subrow_soa *s);
+
 typedef struct {
     long e0[3];              /* lattice point nearest the eye */
     double f[3];             /* eye - e0 */
@@ -14,6 +34,8 @@ typedef struct {
     rv_cell *cur;            /* this shell's face array */
     float *cur_rad;          /* its distances from the eye, minus rad0 */
     const rv_cell *prev;     /* the previous shell's face array */
+    const float *prev_rad;   /* and its distances */
+    rv_subrow_soa *soa;      /* this thread's rows of it as channel planes */
 } rv_subrow_ctx;
 
 /* Update the points b in [b0, b1] of the row (shell m > 4): medium, C and t, distance, and the
