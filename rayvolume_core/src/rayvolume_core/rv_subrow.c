@@ -127,17 +127,14 @@ RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int
 }
 
 /* Stencil planes v shifted by d to the crossing point's distance, through the stencil point's
- * medium (as rv_gather_shift does): the shifted (C, t) into s.  Thin media, the common case, take
- * the series alone. */
-RV_AI void shift8(const rv_v8 v[RV_SOA_PLANES], const rv_v8 *dp, rv_v8 s[4])
+ * medium (as rv_gather_shift does): the shifted (C, t) into s.  Thin media take the series alone
+ * (exact 0), and flag in *big the lanes that needed exp (the caller then redoes the group with
+ * exact 1, which gives the same for the others). */
+RV_AI void shift8(const rv_v8 v[RV_SOA_PLANES], const rv_v8 *dp, rv_v8 s[4], int exact, rv_i8 *big)
 {
     const rv_v8 d = *dp;
-    const rv_v8 one = {1, 1, 1, 1, 1, 1, 1, 1}, fmax = one * FLT_MAX;
     rv_v8 x = v[4] * d, e, gg;
-    rv_i8 big = (x >= 0.25f) | (x <= -0.25f);
-    uint64_t bw[4];
-    memcpy(bw, &big, sizeof bw);
-    if (bw[0] | bw[1] | bw[2] | bw[3]) {
+    if (exact) {
         for (int p = 0; p < 8; p++) {
             float ep, gp;
             rv_expm1_div(x[p], &ep, &gp);
@@ -145,11 +142,14 @@ RV_AI void shift8(const rv_v8 v[RV_SOA_PLANES], const rv_v8 *dp, rv_v8 s[4])
             gg[p] = gp;
         }
     } else {
+        /* |x| >= 0.25 */
+        *big |= ((rv_i8)x & 0x7fffffff) >= 0x3e800000;
         e = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
             x * (1.0f / 5040))))));
         gg = 1.0f + x * e;
     }
     rv_v8 k2 = v[3] * d * e, ts = v[3] * gg;
+    const rv_v8 one = {1, 1, 1, 1, 1, 1, 1, 1}, fmax = one * FLT_MAX;
     for (int ch = 0; ch < 3; ch++) {
         rv_v8 a = v[ch] - k2 * v[5 + ch];
         a = RV_SEL8(a < fmax, a, fmax);
@@ -171,11 +171,12 @@ RV_AI void shift_of(const rv_v8 v[RV_SOA_PLANES], int k, float dclip[16][RV_ROW]
 /* Eight points (from i0) of the row, from their stencils to the interpolated (C, t) and medium at
  * their crossing points (lin[0-3], lin[4-7]); cubic: the 4x4 Catmull-Rom block relative to the
  * linear value, limited (rv_limit_rows).  All in registers: the bulk of a sub-grid build. */
-RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb,
-                         int kind, int cubic, const float *dnf, const float *wt1, const float *wt2,
-                         float wa[4][RV_ROW], float wb[4][RV_ROW], const float *rpo, float corr,
-                         float dclip[16][RV_ROW], float lin[8][RV_ROW])
+RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb, int kind,
+                        int cubic, int exact, const float *dnf, const float *wt1, const float *wt2,
+                        float wa[4][RV_ROW], float wb[4][RV_ROW], const float *rpo, float corr,
+                        float dclip[16][RV_ROW], float lin[8][RV_ROW])
 {
+    rv_i8 big = {0};
     rv_i8 back = {0};
     if (kind == 2) {
         memcpy(&back, &cb[i0], sizeof back);
@@ -197,7 +198,7 @@ RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_
             int ia = 1 + (q & 1), ib = 1 + (q >> 1);
             load8(rows, cs, rr, cb, i0, kind, &back, ia, ib, v);
             shift_of(v, 4 * ia + ib, dclip, i0, corr, &r0, &d);
-            shift8(v, &d, S[q]);
+            shift8(v, &d, S[q], exact, &big);
             for (int ch = 0; ch < 4; ch++) Md[q][ch] = v[4 + ch];
         }
         for (int ch = 0; ch < 4; ch++) {
@@ -212,15 +213,15 @@ RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_
         shift_of(v, 5, dclip, i0, corr, &r0, &d);
         shift_of(v, 10, dclip, i0, corr, &r0, &d3);
         d = RV_SEL8(down, d3, d);
-        shift8(v, &d, V0);
+        shift8(v, &d, V0, exact, &big);
         for (int ch = 0; ch < 4; ch++) Md[0][ch] = v[4 + ch];
         load8(rows, cs, rr, cb, i0, kind, &back, 2, 1, v);
         shift_of(v, 9, dclip, i0, corr, &r0, &d);
-        shift8(v, &d, S[1]);
+        shift8(v, &d, S[1], exact, &big);
         for (int ch = 0; ch < 4; ch++) Md[1][ch] = v[4 + ch];
         load8(rows, cs, rr, cb, i0, kind, &back, 1, 2, v);
         shift_of(v, 6, dclip, i0, corr, &r0, &d);
-        shift8(v, &d, S[2]);
+        shift8(v, &d, S[2], exact, &big);
         for (int ch = 0; ch < 4; ch++) Md[2][ch] = v[4 + ch];
     }
     /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; the medium as a
@@ -234,9 +235,11 @@ RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_
         m = RV_MAX0(m);
         memcpy(&lin[4 + ch][i0], &m, sizeof m);
     }
+    uint64_t bw[4];
     if (!cubic) {
         for (int ch = 0; ch < 4; ch++) memcpy(&lin[ch][i0], &L[ch], sizeof L[ch]);
-        return;
+        memcpy(bw, &big, sizeof bw);
+        return (bw[0] | bw[1] | bw[2] | bw[3]) != 0;
     }
     rv_v8 wav[4], wbv[4], lo[4], hi[4], acc[4] = {{0}, {0}, {0}, {0}};
     for (int k = 0; k < 4; k++) {
@@ -259,7 +262,7 @@ RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_
             }
             load8(rows, cs, rr, cb, i0, kind, &back, ia, ib, v);
             shift_of(v, 4 * ia + ib, dclip, i0, corr, &r0, &d);
-            shift8(v, &d, s);
+            shift8(v, &d, s, exact, &big);
             for (int ch = 0; ch < 4; ch++) acc[ch] += w * (s[ch] - L[ch]);
         }
     /* the limiter: one blend factor towards the cubic value for all four channels */
@@ -281,6 +284,8 @@ RV_AI void stencil_group(const float *const *rows, long cs, int i0, const int32_
         x = RV_SEL8(x < lo[ch], lo[ch], RV_SEL8(x > hi[ch], hi[ch], x));
         memcpy(&lin[ch][i0], &x, sizeof x);
     }
+    memcpy(bw, &big, sizeof bw);
+    return (bw[0] | bw[1] | bw[2] | bw[3]) != 0;
 }
 
 RV_CLONES
@@ -526,16 +531,19 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     /* (a copy of stencil_group per method and kind of group, each unrolled for it) */
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3];
-#define RV_GROUP(K, CUB) stencil_group(rows, cs, i0, rr, cb, K, CUB, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, lin)
+#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, lin)
+        int redo;
         if (cubic) {
-            if (kind == 1) RV_GROUP(1, 1);
-            else if (kind == 2) RV_GROUP(2, 1);
-            else RV_GROUP(0, 1);
+            if (kind == 1) redo = RV_GROUP(1, 1, 0);
+            else if (kind == 2) redo = RV_GROUP(2, 1, 0);
+            else redo = RV_GROUP(0, 1, 0);
         } else {
-            if (kind == 1) RV_GROUP(1, 0);
-            else if (kind == 2) RV_GROUP(2, 0);
-            else RV_GROUP(0, 0);
+            if (kind == 1) redo = RV_GROUP(1, 0, 0);
+            else if (kind == 2) redo = RV_GROUP(2, 0, 0);
+            else redo = RV_GROUP(0, 0, 0);
         }
+        /* thick media: exp where the series would not do (one generic copy, kind 0) */
+        if (redo) RV_GROUP(0, cubic, 1);
 #undef RV_GROUP
     }
 
