@@ -288,6 +288,12 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     /* cubic rows go through the row kernel; it hands back the voxels that need the general path */
     long *fb = bt->nq > 3 && rv_row_fits(j) ? malloc(4 * ((size_t)j->py + 2) * sizeof(long)) : NULL;
+    rv_lattice_soa soa;
+    if (fb && rv_lattice_soa_init(&soa, j->py) != 0) {
+        /* (the general path does without) */
+        free(fb);
+        fb = NULL;
+    }
     long *fb_dz = fb ? fb + 2 * ((size_t)j->py + 2) : NULL;
     for (long n = g->nmin; n <= g->nmax; n++) {
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
@@ -306,7 +312,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
             if (fb && n > RV_EXACT_SHELLS) {
                 rv_row_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]}, dx,
-                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0))};
+                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0)), &soa};
                 long nfb = rv_row_run_cubic(j, &rc, n, y0, y1, lo[2], hi[2], fb, fb_dz);
                 for (long q = 0; q < nfb; q++) {
                     batch_add(j, g, n, dx, fb[q], fb_dz[q], bt);
@@ -351,6 +357,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         bt->cnt = 0;
         rv_barrier_wait(bar);
     }
+    if (fb) rv_lattice_soa_free(&soa);
     free(fb);
     copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }

@@ -10,9 +10,11 @@
  * points from the eye (in double) where the cubic one reads them from the per-voxel distance
  * array as the general path does (sixteen double square roots per voxel cost more than the
  * reads), and the series/exp choice is made per voxel rather than per batch. */
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "rv_group.h"
 #include "rv_row.h"
 
 
@@ -250,159 +252,300 @@ void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long z
  * the caller for the general path, which unfolds the block across octant edges).  Cubic's block
  * leans one point outward of the voxel, so the slab order of the linear kernel does not apply. */
 
+int rv_lattice_soa_init(rv_lattice_soa *s, long width)
+{
+    /* columns from the octant's first b inside the padded box (width of them at most); room for
+     * the pad before them, and after them for the pad, the last group's extra lanes and its block */
+    s->cstride = (width + 2 * RV_SOA_PAD + 16 + 15) / 16 * 16;
+    s->data = rv_alloc_lines((size_t)RV_LAT_SLOTS * RV_SOA_PLANES * s->cstride * sizeof(float));
+    if (s->data) memset(s->data, 0, (size_t)RV_LAT_SLOTS * RV_SOA_PLANES * s->cstride * sizeof(float));
+    for (int k = 0; k < RV_LAT_SLOTS; k++) {
+        s->key_n[k] = LONG_MIN;
+        s->key_a[k] = 0;
+        s->key_o[k] = -1;
+        s->got0[k] = 0;
+        s->got1[k] = -1;
+    }
+    return s->data ? 0 : -1;
+}
+
+void rv_lattice_soa_free(rv_lattice_soa *s)
+{
+    free(s->data);
+    s->data = NULL;
+}
+
+/* Columns col = b - borg, [b0, b1], of row a (octant signs s) of shell N as planes: the lattice
+ * point (a, b, N - a - b), unfolded across an edge where one coordinate is negative; vacuum where
+ * that fails or the point lies outside the padded box (as the general path decides). */
+static void lattice_columns_general(const rv_job *j, const rv_row_ctx *c, const int s[3], long N, long a, long borg,
+                                    long b0, long b1, float *row0, long cs)
+{
+    const float *cf = (const float *)j->cells;
+    for (long col = b0; col <= b1; col++) {
+        long b = col + borg;
+        long p[3] = {a, b, N - a - b};
+        int neg = (p[0] < 0) + (p[1] < 0) + (p[2] < 0), ok = neg <= 1;
+        long x = 0, y = 0, z = 0;
+        if (ok && neg == 1) {
+            int k = p[0] < 0 ? 0 : (p[1] < 0 ? 1 : 2);
+            long v = p[k];
+            for (int q = 0; q < 3; q++) p[q] = q == k ? -v : p[q] + v;
+            ok = p[0] >= 0 && p[1] >= 0 && p[2] >= 0;
+            /* the neighbour's sign along the unfolded axis */
+            x = c->e0[0] + (k == 0 ? -s[0] : s[0]) * p[0];
+            y = c->e0[1] + (k == 1 ? -s[1] : s[1]) * p[1];
+            z = c->e0[2] + (k == 2 ? -s[2] : s[2]) * p[2];
+        } else {
+            x = c->e0[0] + s[0] * p[0];
+            y = c->e0[1] + s[1] * p[1];
+            z = c->e0[2] + s[2] * p[2];
+        }
+        ok = ok && rv_in_pad(j, x, y, z);
+        if (!ok) {
+            for (int ch = 0; ch < RV_SOA_PLANES; ch++) row0[ch * cs + col] = ch == 3 ? 1.0f : 0.0f;
+            continue;
+        }
+        size_t q = rv_idx(j, x, y, z);
+        const float *cell = cf + 8 * q;
+        for (int ch = 0; ch < 8; ch++) row0[ch * cs + col] = cell[ch];
+        row0[8 * cs + col] = j->rad[q];
+    }
+}
+
+/* The same, the points inside the octant and the padded box (most of them) by transposes of
+ * cells at a constant stride, the others by lattice_columns_general. */
+RV_CLONES
+static void lattice_columns(const rv_job *j, const rv_row_ctx *c, const int s[3], long N, long a, long borg, long b0,
+                            long b1, float *row0, long cs)
+{
+    /* b in [0, N - a] with y = e0 + s1 b in [-1, ny] and z = e0 + s2 (N - a - b) in [-1, nz] */
+    long lo = b0 + borg, hi = b1 + borg;
+    const long x = c->e0[0] + s[0] * a, e1 = c->e0[1], e2 = c->e0[2], M = N - a;
+    if (a < 0 || M < 0 || x < -1 || x > j->nx) {
+        lattice_columns_general(j, c, s, N, a, borg, b0, b1, row0, cs);
+        return;
+    }
+    long ylo = s[1] > 0 ? -1 - e1 : e1 - j->ny, yhi = s[1] > 0 ? j->ny - e1 : e1 + 1;
+    long clo = s[2] > 0 ? -1 - e2 : e2 - j->nz, chi = s[2] > 0 ? j->nz - e2 : e2 + 1;
+    long i0 = lo, i1 = hi;
+    if (i0 < 0) i0 = 0;
+    if (i0 < ylo) i0 = ylo;
+    if (i0 < M - chi) i0 = M - chi;
+    if (i1 > M) i1 = M;
+    if (i1 > yhi) i1 = yhi;
+    if (i1 > M - clo) i1 = M - clo;
+    if (i1 < i0) {
+        lattice_columns_general(j, c, s, N, a, borg, b0, b1, row0, cs);
+        return;
+    }
+    if (i0 > lo) lattice_columns_general(j, c, s, N, a, borg, b0, i0 - 1 - borg, row0, cs);
+    if (i1 < hi) lattice_columns_general(j, c, s, N, a, borg, i1 + 1 - borg, b1, row0, cs);
+    const rv_cell *cells = j->cells;
+    const long step = (long)s[1] * j->pz - s[2];
+    const long q0 = (long)rv_idx(j, x, e1 + s[1] * i0, e2 + s[2] * (M - i0));
+    float *dst0 = row0 + (i0 - borg);
+    long n = i1 - i0 + 1, q = 0;
+    for (; q + 8 <= n; q += 8) {
+        const float *sp[8];
+        float *dp[8];
+        for (int p = 0; p < 8; p++) sp[p] = (const float *)&cells[q0 + (q + p) * step];
+        for (int ch = 0; ch < 8; ch++) dp[ch] = dst0 + ch * cs + q;
+        rv_transpose8(sp, dp);
+    }
+    for (; q < n; q++) {
+        const float *sp = (const float *)&cells[q0 + q * step];
+        for (int ch = 0; ch < 8; ch++) dst0[ch * cs + q] = sp[ch];
+    }
+    for (q = 0; q < n; q++) dst0[8 * cs + q] = j->rad[q0 + q * step];
+}
+
+/* Row a of shell n - 1 in octant o (signs s), with at least columns [b0, b1] filled: the pointer
+ * to column 0 of its first plane. */
+static const float *lattice_row(const rv_job *j, const rv_row_ctx *c, long n, int o, const int s[3], long a,
+                                long borg, long b0, long b1)
+{
+    rv_lattice_soa *S = c->soa;
+    const long cs = S->cstride;
+    /* (the four octants of a row take turns: each keeps its own rows) */
+    const int k = (int)(a & (RV_LAT_ROWS - 1)) + RV_LAT_ROWS * ((o >> 1) & 3);
+    float *row0 = S->data + (size_t)k * RV_SOA_PLANES * cs + RV_SOA_PAD;
+    if (b0 < -RV_SOA_PAD) b0 = -RV_SOA_PAD;
+    if (b1 > cs - RV_SOA_PAD - 1) b1 = cs - RV_SOA_PAD - 1;
+    if (S->key_n[k] != n || S->key_a[k] != a || S->key_o[k] != o) {
+        S->key_n[k] = n;
+        S->key_a[k] = a;
+        S->key_o[k] = o;
+        S->got0[k] = 0;
+        S->got1[k] = -1;
+    }
+    long g0 = S->got0[k], g1 = S->got1[k];
+    if (g1 < g0) {
+        lattice_columns(j, c, s, n - 1, a, borg, b0, b1, row0, cs);
+        S->got0[k] = b0;
+        S->got1[k] = b1;
+        return row0;
+    }
+    /* extend the filled range to cover [b0, b1] (and what lies between) */
+    if (b0 < g0) lattice_columns(j, c, s, n - 1, a, borg, b0, g0 - 1, row0, cs);
+    if (b1 > g1) lattice_columns(j, c, s, n - 1, a, borg, g1 + 1, b1, row0, cs);
+    S->got0[k] = b0 < g0 ? b0 : g0;
+    S->got1[k] = b1 > g1 ? b1 : g1;
+    return row0;
+}
+
+/* One octant's run of a row (signs s0, s1, s2; |dy| ascending): the points whose crossing is on the
+ * octant's edge (A + B >= n - 1, the single-point stencil) are returned to the caller. */
 RV_CLONES
 static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
-                        long *fb_dy, long *fb_dz)
+                        int s1, int s2, long *fb_dy, long *fb_dz)
 {
-    const double f1 = c->f[1], f2 = c->f[2];
-    const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
-    const int32_t px = j->px, py = j->py, pz = j->pz;
+    const int32_t py = j->py, pz = j->pz;
     const int32_t xo = (int32_t)(c->e0[0] + c->dx) + 1;
-    const int32_t is0 = (int32_t)c->s0;
     double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
-    int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], yo[RV_ROW], zo[RV_ROW], is1[RV_ROW], is2[RV_ROW], ady[RV_ROW], adz[RV_ROW], nocub[RV_ROW];
-    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW], rpo[RV_ROW];
-    /* the stencil points' distances from the distance array, as the general path reads them */
-    const float *rad = j->rad;
-    for (int i = 0; i < cnt; i++) {
-        double y = (double)dy[i], z = (double)dz[i];
-        crossing(j, c, n, y, z, &u0[i], &u1[i], &rv[i], &rp[i]);
-        is1[i] = y > 0 ? 1 : (y < 0 ? -1 : (int32_t)sy0);
-        is2[i] = z > 0 ? 1 : (z < 0 ? -1 : (int32_t)sz0);
-        /* clamped: beyond a few voxels only the sign of a coordinate matters */
-        ady[i] = (int32_t)(labs(dy[i]) < 1024 ? labs(dy[i]) : 1024);
-        adz[i] = (int32_t)(labs(dz[i]) < 1024 ? labs(dz[i]) : 1024);
-        nocub[i] = 0;
-    }
+    int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], nocub[RV_ROW], fbf[RV_ROW];   /* A, B: relative to |dx|, |dy| */
+    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW], rpo[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW];
+    const long N = n - 1, adx = labs(c->dx);
+    /* columns are b - borg, borg the octant's first b inside the padded box (the eye may be 1e11
+     * voxels away: everything stays relative) */
+    const long borg = s1 > 0 ? (-1 - c->e0[1] > 0 ? -1 - c->e0[1] : 0) : (c->e0[1] - j->ny > 0 ? c->e0[1] - j->ny : 0);
+    for (int i = 0; i < cnt; i++) crossing(j, c, n, (double)dy[i], (double)dz[i], &u0[i], &u1[i], &rv[i], &rp[i]);
+    long nfb = 0;
     for (int i = 0; i < cnt; i++) {
         double fa = floor(u0[i]), fb = floor(u1[i]);
+        /* the crossing's lattice cell in the octant's coordinates (u0, u1 are relative to |dx|, |dy|) */
+        long Aa = adx + (long)fa, Ba = labs(dy[i]) + (long)fb;
         A[i] = (int32_t)fa;
         B[i] = (int32_t)fb;
         float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
-        float w4[4];
-        rv_cubic_weights(al, w4);
-        for (int q = 0; q < 4; q++) wa[q][i] = w4[q];
-        rv_cubic_weights(be, w4);
-        for (int q = 0; q < 4; q++) wb[q][i] = w4[q];
+        /* rv_cubic_weights, written out so that the loop vectorizes */
+        float a2 = al * al, a3 = a2 * al, b2 = be * be, b3 = b2 * be;
+        wa[0][i] = 0.5f * (-a3 + 2.0f * a2 - al);
+        wa[1][i] = 0.5f * (3.0f * a3 - 5.0f * a2 + 2.0f);
+        wa[2][i] = 0.5f * (-3.0f * a3 + 4.0f * a2 + al);
+        wa[3][i] = 0.5f * (a3 - a2);
+        wb[0][i] = 0.5f * (-b3 + 2.0f * b2 - be);
+        wb[1][i] = 0.5f * (3.0f * b3 - 5.0f * b2 + 2.0f);
+        wb[2][i] = 0.5f * (-3.0f * b3 + 4.0f * b2 + be);
+        wb[3][i] = 0.5f * (b3 - b2);
+        float fd = al + be > 1.0f ? 1.0f : 0.0f;
+        dnf[i] = fd;
+        wt1[i] = al + fd * (1.0f - be - al);
+        wt2[i] = be + fd * (1.0f - al - be);
         int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
-        yo[i] = y;
-        zo[i] = z;
         own[i] = ((xo * py + y) * pz + z) * 8;
         dstep[i] = j->clipped ? rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
         j->rad[own[i] / 8] = (float)(rv[i] - j->rad0);
         rpo[i] = (float)(rp[i] - j->rad0);
+        /* a block point with two negative coordinates, or whose unfolding leaves the lattice: no
+         * cubic (the pair sums of the block's coordinates; the third is N - a - b) */
+        nocub[i] = (Aa + Ba - 2 < 0) | (Ba + 2 > N) | (Aa + 2 > N);
+        /* on the octant's edge the linear stencil is a single point: computed anyway (only the own
+         * cell's C and t are written) and redone by the caller's general path */
+        fbf[i] = Aa + Ba >= N;
     }
-    /* on the octant's edge (A + B >= m, relative: >= |dz| - 1) the linear stencil is a single point
-     * and cubic is off: those voxels are computed anyway (harmlessly: only the own cell's C and t
-     * are written) and redone by the caller's general path */
-    long nfb = 0;
+    /* the points' own cells are read (medium) and written at the end: ask for them now */
+    for (int i = 0; i < cnt; i++) __builtin_prefetch((const float *)j->cells + own[i], 1, 3);
+    /* the block's rows a = A - 1 + ia: those of the points kept must fit the row cache */
+    long Rlo = LONG_MAX, Rhi = LONG_MIN;        /* relative to |dx| */
+    for (int i = 0; i < cnt; i++)
+        if (!fbf[i]) Rlo = A[i] - 1 < Rlo ? A[i] - 1 : Rlo;
+    if (Rlo == LONG_MAX) Rlo = -1;
     for (int i = 0; i < cnt; i++) {
-        if ((long)A[i] + B[i] >= labs(dz[i]) - 1) {
+        if (!fbf[i] && A[i] - 1 - Rlo > RV_LAT_ROWS - 4) fbf[i] = 1;
+        if (!fbf[i]) Rhi = A[i] - 1 > Rhi ? A[i] - 1 : Rhi;
+    }
+    if (Rhi < Rlo) Rhi = Rlo;
+    for (int i = 0; i < cnt; i++)
+        if (fbf[i]) {
             fb_dy[nfb] = dy[i];
             fb_dz[nfb++] = dz[i];
         }
-    }
 
-    /* one stencil point of every voxel: its cell index and its shift */
-    int32_t idx[RV_ROW];
-    float delta[RV_ROW], valid[RV_ROW];
-    const int32_t adx = (int32_t)(labs(c->dx) < 1024 ? labs(c->dx) : 1024);
-    const int clipped = j->clipped;
-    const float corr = j->correct ? 1.0f : 0.0f;
-    const double cs = j->clip_start, ce = j->clip_end;
-    /* (separate loops with and without clipping: the common one vectorizes) */
-#define RV_POINT(RA, RB)                                                                                      \
-    for (int i = 0; i < cnt; i++) {                                                                           \
-        /* octant coordinates (a, b, cc); a point with one negative coordinate is unfolded onto the   \
-         * octant across that edge (unfold() in rv_persp.c), where none exists cubic falls back to   \
-         * linear.  Arithmetic, not selects: at most one of na, nb, nc is set where the point is used. \
-         * Offsets stay relative to the voxel (the eye may be 1e11 voxels away: see adx). */          \
-        int32_t ra = (RA), rb = (RB), rc = -1 - ra - rb;                                                      \
-        int32_t a = adx + ra, b = ady[i] + rb, cc = adz[i] + rc;                                              \
-        int32_t na = a < 0, nb = b < 0, nc = cc < 0;                                                          \
-        int32_t a2 = a - 2 * na * a + nb * b + nc * cc;                                                       \
-        int32_t b2 = b + na * a - 2 * nb * b + nc * cc;                                                       \
-        int32_t c2 = cc + na * a + nb * b - 2 * nc * cc;                                                      \
-        int32_t fail = (na + nb + nc > 1) | (a2 < 0) | (b2 < 0) | (c2 < 0);                                   \
-        nocub[i] |= fail;                                                                                     \
-        int32_t ox = is0 * (ra + nb * b + nc * cc), oy = is1[i] * (rb + na * a + nc * cc);                    \
-        int32_t oz = is2[i] * (rc + na * a + nb * b);                                                         \
-        int32_t x = xo + ox, y = yo[i] + oy, z = zo[i] + oz;                                                  \
-        int in = !fail & (x >= 0) & (x < px) & (y >= 0) & (y < py) & (z >= 0) & (z < pz);                     \
-        valid[i] = in ? 1.0f : 0.0f;                                                                          \
-        idx[i] = in ? ((x * py + y) * pz + z) * 8 : 0;                                                        \
-    }                                                                                                         \
-    if (!clipped)                                                                                             \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            float rq = rad[idx[i] >> 3];                                                                      \
-            delta[i] = valid[i] > 0.0f ? corr * (rq - rpo[i]) : 0.0f;                                         \
-        }                                                                                                     \
-    else                                                                                                      \
-        for (int i = 0; i < cnt; i++) {                                                                       \
-            /* clipped to the range in world distance, as rv_batch.c does */                                  \
-            double rq = (double)rad[idx[i] >> 3] + j->rad0;                                                   \
-            float d = rq >= rp[i] ? rv_clip_len(rp[i], rq, cs, ce) : -rv_clip_len(rq, rp[i], cs, ce);          \
-            delta[i] = valid[i] > 0.0f ? corr * d : 0.0f;                                                     \
-        }
-
-    /* The linear triangle is part of the 4x4 block: its central 2x2 holds (A, B), (A+1, B),
-     * (A, B+1), (A+1, B+1), and the triangle's "up" half takes the first three, the "down" half
-     * the last three.  The central points go first: they give the linear value (blend and the
-     * medium at the crossing point) and the limiter's range, against which the block is summed. */
-    float cen[4][8][RV_ROW], lin[8][RV_ROW], lo[4][RV_ROW], hi[4][RV_ROW], wt[3][RV_ROW], v[8][RV_ROW];
-    float dnf[RV_ROW];
+    /* the block of point i: rows rows[rr[i] + ia], columns cb[i] + ib (points handed back take
+     * their neighbour's, so as not to break up its group; the last group is filled up with the
+     * columns after the last point) */
+    const rv_lattice_soa *S = c->soa;
+    const long cs = S->cstride;
+    int32_t rr[RV_ROW], cb[RV_ROW];
+    int32_t rlast = 0, clast = 0;
+    int first = 1;
     for (int i = 0; i < cnt; i++) {
-        float al = (float)(u0[i] - floor(u0[i])), be = (float)(u1[i] - floor(u1[i]));
-        float fd = al + be > 1.0f ? 1.0f : 0.0f;
-        dnf[i] = fd;
-        wt[1][i] = al + fd * (1.0f - be - al);
-        wt[2][i] = be + fd * (1.0f - al - be);
-    }
-    for (int q = 0; q < 4; q++) {
-        int ia = 1 + (q & 1), ib = 1 + (q >> 1);
-        RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
-        rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, cen[q]);
-    }
-    /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; the medium as a
-     * sum of non-negative terms (a lerp from a dense point with a weight near 1 cancels and loses
-     * the ratio of emission to extinction, C = S (1 - t), to rounding) */
-    for (int ch = 0; ch < 8; ch++)
-        for (int i = 0; i < cnt; i++) {
-            float v0 = dnf[i] > 0.0f ? cen[3][ch][i] : cen[0][ch][i];
-            float w0 = 1.0f - wt[1][i] - wt[2][i];
-            float x = ch < 4 ? v0 + wt[1][i] * (cen[1][ch][i] - v0) + wt[2][i] * (cen[2][ch][i] - v0)
-                             : (w0 > 0.0f ? w0 : 0.0f) * v0 + wt[1][i] * cen[1][ch][i] + wt[2][i] * cen[2][ch][i];
-            lin[ch][i] = x > 0.0f ? x : 0.0f;
+        if (!fbf[i]) {
+            rlast = (int32_t)(A[i] - 1 - Rlo);
+            long col = labs(dy[i]) - borg + B[i] - 1;
+            clast = (int32_t)(col < -RV_SOA_PAD ? -RV_SOA_PAD : (col > INT32_MAX / 2 ? INT32_MAX / 2 : col));
+            if (first)
+                for (int q = 0; q < i; q++) cb[q] = clast - (i - q);
+            first = 0;
+        } else if (!first) {
+            clast++;
         }
-    for (int ch = 0; ch < 4; ch++)
-        for (int i = 0; i < cnt; i++) {
-            float v0 = dnf[i] > 0.0f ? cen[3][ch][i] : cen[0][ch][i];
-            float a = cen[1][ch][i], b = cen[2][ch][i];
-            float l = a < b ? a : b, h = a > b ? a : b;
-            lo[ch][i] = v0 < l ? v0 : l;
-            hi[ch][i] = v0 > h ? v0 : h;
+        rr[i] = rlast;
+        cb[i] = clast;
+    }
+    if (first)
+        for (int i = 0; i < cnt; i++) cb[i] = i;
+    const int cnt8 = (cnt + 7) & ~7;
+    for (int i = cnt; i < cnt8; i++) {
+        rr[i] = rr[cnt - 1];
+        cb[i] = cb[cnt - 1] + (i - cnt + 1);
+    }
+    int32_t cmin = INT32_MAX, cmax = INT32_MIN;
+    /* (the extra lanes read past the columns asked for: whatever is there, in bounds) */
+    for (int i = 0; i < cnt; i++) {
+        cmin = cb[i] < cmin ? cb[i] : cmin;
+        cmax = cb[i] > cmax ? cb[i] : cmax;
+    }
+    /* (in range of the planes: a point far outside reads vacuum at the clamp, as beyond it) */
+    const int32_t clo = -RV_SOA_PAD + 1, chi = (int32_t)(cs - RV_SOA_PAD - 4);
+    for (int i = 0; i < cnt8; i++) cb[i] = cb[i] < clo ? clo : (cb[i] > chi ? chi : cb[i]);
+    cmin = cmin < clo ? clo : (cmin > chi ? chi : cmin);
+    cmax = cmax < clo ? clo : (cmax > chi ? chi : cmax);
+    const int sg[3] = {(int)c->s0, s1, s2};
+    const int o = (sg[0] < 0) | ((s1 < 0) << 1) | ((s2 < 0) << 2);
+    const float *rows[RV_LAT_ROWS];
+    for (long k = 0; k <= Rhi - Rlo + 3; k++) rows[k] = lattice_row(j, c, n, o, sg, adx + Rlo + k, borg, cmin - 1, cmax + 3);
+    unsigned char uni[RV_ROW / 8];
+    for (int i = 0; i < cnt8; i += 8) {
+        int row = 1, next = 1, back = 1;
+        for (int p = 1; p < 8; p++) {
+            int32_t d = cb[i + p] - cb[i] - p;
+            row &= rr[i + p] == rr[i];
+            next &= d == 0;
+            back &= (d == 0) | (d == -1);
         }
-
-    /* the block, relative to the linear value: values close together lose less to rounding */
-    float cub[4][RV_ROW];
-    memset(cub, 0, sizeof cub);
-    for (int ia = 0; ia < 4; ia++)
-        for (int ib = 0; ib < 4; ib++) {
-            float (*pv)[RV_ROW];
-            if (ia >= 1 && ia <= 2 && ib >= 1 && ib <= 2) {
-                pv = cen[(ia - 1) + 2 * (ib - 1)];
-            } else {
-                RV_POINT(A[i] - 1 + ia, B[i] - 1 + ib)
-                rv_gather_shift((const float *)j->cells, idx, valid, delta, cnt, v);
-                pv = v;
+        uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
+    }
+    for (int i = cnt; i < cnt8; i++) {
+        rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
+        nocub[i] = 0;
+        for (int k = 0; k < 4; k++) wa[k][i] = wb[k][i] = 0.0f;
+    }
+    const float corr = j->correct ? 1.0f : 0.0f;
+    /* a clipped view shifts by clipped lengths (in world distance, as rv_batch.c does) */
+    float dclip[16][RV_ROW];
+    if (j->clipped) {
+        const double cs_ = j->clip_start, ce = j->clip_end;
+        for (int k = 0; k < 16; k++)
+            for (int i = 0; i < cnt8; i++) {
+                double rq = (double)rows[rr[i] + (k >> 2)][8 * cs + cb[i] + (k & 3)] + j->rad0;
+                float d = rq >= rp[i < cnt ? i : 0] ? rv_clip_len(rp[i < cnt ? i : 0], rq, cs_, ce)
+                                                    : -rv_clip_len(rq, rp[i < cnt ? i : 0], cs_, ce);
+                dclip[k][i] = i < cnt ? corr * d : 0.0f;
             }
-            float wq[RV_ROW];
-            for (int i = 0; i < cnt; i++) wq[i] = wa[ia][i] * wb[ib][i];
-            for (int ch = 0; ch < 4; ch++)
-                for (int i = 0; i < cnt; i++) cub[ch][i] += wq[i] * (pv[ch][i] - lin[ch][i]);
-        }
-#undef RV_POINT
-    rv_limit_rows(cnt, lin, cub, lo, hi, nocub);
+    }
+    float (*dc)[RV_ROW] = j->clipped ? dclip : NULL;
+    float lin[8][RV_ROW];
+    for (int i0 = 0; i0 < cnt8; i0 += 8) {
+        int kind = uni[i0 >> 3], redo;
+#define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, EX, dnf, wt1, wt2, wa, wb, rpo, corr, dc, nocub, lin)
+        if (kind == 1) redo = RV_GROUP(1, 0);
+        else if (kind == 2) redo = RV_GROUP(2, 0);
+        else redo = RV_GROUP(0, 0);
+        if (redo) RV_GROUP(0, 1);
+#undef RV_GROUP
+    }
 
     /* the step from the crossing point to the voxel through the trapezoid medium */
     const float *cf = (const float *)j->cells;
@@ -414,8 +557,8 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     }
     rv_step_rows(cnt, lin, ov, dstep, res);
     for (int i = 0; i < cnt; i++) {
-        float *o = cw + own[i];
-        for (int ch = 0; ch < 4; ch++) o[ch] = res[ch][i];
+        float *q = cw + own[i];
+        for (int ch = 0; ch < 4; ch++) q[ch] = res[ch][i];
     }
     return nfb;
 }
@@ -424,21 +567,31 @@ long rv_row_run_cubic(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, 
                       long *fb_dz)
 {
     long dy[RV_ROW], dz[RV_ROW], nfb = 0;
-    int cnt = 0;
     long rem = n - labs(c->dx);
-    for (long y = y0; y <= y1; y++) {
-        long rz = rem - labs(y);
-        if (rz <= zhi && rz >= zlo) {
-            dy[cnt] = y;
-            dz[cnt++] = rz;
-            if (cnt == RV_ROW) { nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb); cnt = 0; }
+    const int sy0 = c->f[1] < 0.0 ? -1 : 1, sz0 = c->f[2] < 0.0 ? -1 : 1;
+    /* octant by octant, |dy| ascending, so that neighbouring points have neighbouring stencils; a
+     * zero coordinate belongs to the eye's side */
+    for (int s2 = 1; s2 >= -1; s2 -= 2)
+        for (int s1 = 1; s1 >= -1; s1 -= 2) {
+            int cnt = 0;
+            /* b >= 0 with y = s1 b in [y0, y1], c = rem - b >= 0 with z = s2 c in [zlo, zhi] */
+            long b0 = s1 == sy0 ? 0 : 1, b1 = rem - (s2 == sz0 ? 0 : 1);
+            long ya = s1 > 0 ? y0 : -y1, yb = s1 > 0 ? y1 : -y0;
+            long za = s2 > 0 ? rem - zhi : rem + zlo, zb = s2 > 0 ? rem - zlo : rem + zhi;
+            if (b0 < ya) b0 = ya;
+            if (b0 < za) b0 = za;
+            if (b1 > yb) b1 = yb;
+            if (b1 > zb) b1 = zb;
+            for (long b = b0; b <= b1; b++) {
+                long y = s1 * b, z = s2 * (rem - b);
+                dy[cnt] = y;
+                dz[cnt++] = z;
+                if (cnt == RV_ROW) {
+                    nfb += cubic_chunk(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
+                    cnt = 0;
+                }
+            }
+            if (cnt) nfb += cubic_chunk(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
         }
-        if (rz > 0 && -rz >= zlo && -rz <= zhi) {
-            dy[cnt] = y;
-            dz[cnt++] = -rz;
-            if (cnt == RV_ROW) { nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb); cnt = 0; }
-        }
-    }
-    if (cnt) nfb += cubic_chunk(j, c, n, dy, dz, cnt, fb_dy + nfb, fb_dz + nfb);
     return nfb;
 }

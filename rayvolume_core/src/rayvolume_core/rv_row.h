@@ -8,11 +8,33 @@
 
 #define RV_ROW 64
 
+/* Rows of the previous shell in channel planes (rv_group.h): RV_SOA_PAD columns before a row's
+ * first point, rows kept by row index mod RV_SOA_SLOTS. */
+#define RV_SOA_PAD 8
+#define RV_SOA_SLOTS 16
+
+/* The voxel lattice's: rows of one octant of the previous shell, the points across the octant's
+ * edges unfolded onto the neighbouring octant (as unfold() in rv_persp.c) so that a block that
+ * crosses an edge reads them in place; columns filled as asked (got0..got1), for one thread. */
+#define RV_LAT_ROWS 8            /* rows kept per (y, z) octant pair, by row index mod 8 */
+#define RV_LAT_SLOTS (4 * RV_LAT_ROWS)
+typedef struct {
+    long cstride;
+    float *data;
+    long key_n[RV_LAT_SLOTS], key_a[RV_LAT_SLOTS], got0[RV_LAT_SLOTS], got1[RV_LAT_SLOTS];
+    int key_o[RV_LAT_SLOTS];
+} rv_lattice_soa;
+
+/* Room for shells up to nmax; 0, or -1 when out of memory. */
+int rv_lattice_soa_init(rv_lattice_soa *s, long nmax);
+void rv_lattice_soa_free(rv_lattice_soa *s);
+
 typedef struct {
     long e0[3];              /* lattice point nearest the eye */
     double f[3];             /* eye - e0 */
     long dx;                 /* the row's x offset from e0 */
     double s0;               /* its octant sign along x */
+    rv_lattice_soa *soa;     /* cubic: this thread's rows of the previous shell */
 } rv_row_ctx;
 
 /* Shared by the row kernels (rv_row.c, rv_subrow.c). */

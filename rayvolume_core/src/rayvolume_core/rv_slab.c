@@ -101,7 +101,7 @@ void rv_slab_task(rv_job *j, const rv_slab_geo *g, rv_slab_plan *p, rv_exact_row
                     continue;
                 }
                 rv_row_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]}, dx,
-                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0))};
+                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0)), NULL};
                 rv_row_run(j, &rc, n, y0, y1, lo[2], hi[2]);
             }
             atomic_store_explicit(&p->done[u], n, memory_order_release);

@@ -2,15 +2,12 @@
 #ifndef RV_SUBROW_H
 #define RV_SUBROW_H
 
-#include "rv_common.h"
+#include "rv_row.h"
 
 /* The previous shell's rows as channel planes, a few at a time, for one thread: a row a' holds
  * 9 planes (C, t, medium, distance from the eye minus rad0) of cstride floats, the face's b range
  * plus RV_SOA_PAD vacuum columns before it and more after; points outside the face read vacuum.  Rows are kept by a' mod RV_SOA_SLOTS, so
  * that neighbouring rows (which share their stencils) transpose each row once per shell. */
-#define RV_SOA_PAD 8
-#define RV_SOA_PLANES 9
-#define RV_SOA_SLOTS 16
 
 typedef struct {
     long cstride;
