@@ -634,7 +634,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     long *fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
                    ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
     rv_subrow_soa soa;
-    if (fb && rv_subrow_soa_init(&soa, wbmax) != 0) {
+    if (fb && rv_subrow_soa_init(&soa, wbmax, j->interp == RV_CUBIC) != 0) {
         /* (the general path does without) */
         free(fb);
         fb = NULL;
@@ -660,6 +660,12 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             t0 = tid ? cut : 0;
             t1 = tid ? total : cut;
         }
+        rv_subface prevf[8];
+        for (int fi = 0; fi < 8; fi++) {
+            const rv_face *fc = &sa->face[fi];
+            prevf[fi] = (rv_subface){fc->buf[par ^ 1], fc->rad[par ^ 1], {fc->lo[0], fc->lo[1], fc->lo[2]},
+                                     {fc->hi[0], fc->hi[1], fc->hi[2]}, fc->wb, fc->empty};
+        }
         struct timespec ts0;
         clock_gettime(CLOCK_MONOTONIC, &ts0);
         for (int fi = 0; fi < 8; fi++) {
@@ -682,7 +688,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                     rv_subrow_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]},
                                         {fs[0], fs[1], fs[2]}, m, a,
                                         {fc->lo[0], fc->lo[1], fc->lo[2]}, {fc->hi[0], fc->hi[1], fc->hi[2]},
-                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1], fc->rad[par ^ 1], &soa};
+                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1], fc->rad[par ^ 1], &soa, prevf};
                     long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
                     for (long q = 0; q < nfb; q++) {
                         long b = fb[q], c = M - a - b;

@@ -18,8 +18,9 @@
 #include "rv_row.h"
 #include "rv_subrow.h"
 
-int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax)
+int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax, int edges)
 {
+    s->edges = edges;
     /* whole cache lines per plane; room for the pad before the row, and after it for the pad
      * and a group of eight points whose last block starts at its last column */
     s->cstride = (wbmax + 2 * RV_SOA_PAD + 16 + 15) / 16 * 16;
@@ -43,6 +44,72 @@ void rv_subrow_soa_free(rv_subrow_soa *s)
 {
     free(s->data);
     s->data = NULL;
+}
+
+/* Column col of a row's planes: the previous shell's point (ap, bp, Mq - ap - bp) with one
+ * negative coordinate, unfolded onto the neighbouring octant's face (as unfold() in rv_persp.c and
+ * the general path's lattice_point), vacuum where that fails or it lies outside that face. */
+static void soa_unfolded(const rv_subrow_ctx *c, long Mq, long ap, long bp, float *row0, long cs, long col)
+{
+    long p[3] = {ap, bp, Mq - ap - bp};
+    int s[3] = {c->fs[0], c->fs[1], c->fs[2]};
+    int neg = (p[0] < 0) + (p[1] < 0) + (p[2] < 0), ok = neg == 1;
+    if (ok) {
+        int k = p[0] < 0 ? 0 : (p[1] < 0 ? 1 : 2);
+        long v = p[k];
+        for (int q = 0; q < 3; q++) p[q] = q == k ? -v : p[q] + v;
+        s[k] = -s[k];
+        ok = p[0] >= 0 && p[1] >= 0 && p[2] >= 0;
+    }
+    const rv_subface *f = &c->faces[(s[0] < 0) | ((s[1] < 0) << 1) | ((s[2] < 0) << 2)];
+    ok = ok && !f->empty;
+    for (int q = 0; q < 3; q++) ok = ok && p[q] >= f->lo[q] && p[q] <= f->hi[q];
+    if (!ok) {
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) row0[ch * cs + col] = ch == 3 ? 1.0f : 0.0f;
+        return;
+    }
+    size_t q = (size_t)(p[0] - f->lo[0]) * f->wb + (size_t)(p[1] - f->lo[1]);
+    const float *cell = (const float *)&f->cells[q];
+    for (int ch = 0; ch < 8; ch++) row0[ch * cs + col] = cell[ch];
+    row0[8 * cs + col] = f->rad[q];
+}
+
+/* The columns of row ap that a block next to an octant edge reads across it: b < 0 (up to three
+ * back), c < 0 (up to three on), and the whole of a row ap < 0; the slot's used range grows to
+ * cover them. */
+static void soa_edges(const rv_subrow_ctx *c, long Mq, long ap, float *row, int k)
+{
+    rv_subrow_soa *s = c->soa;
+    const long cs = s->cstride, lo1 = c->lo[1];
+    const long cmin = -RV_SOA_PAD, cmax = cs - RV_SOA_PAD - 1;
+    long e0 = LONG_MAX, e1 = LONG_MIN;
+#define RV_EDGE_COL(BP)                                                                              \
+    do {                                                                                             \
+        long col_ = (BP) - lo1;                                                                      \
+        if (col_ >= cmin && col_ <= cmax) {                                                          \
+            soa_unfolded(c, Mq, ap, (BP), row, cs, col_);                                            \
+            e0 = col_ < e0 ? col_ : e0;                                                              \
+            e1 = col_ > e1 ? col_ : e1;                                                              \
+        }                                                                                            \
+    } while (0)
+    if (ap < 0) {
+        if (ap >= -3)
+            for (long bp = lo1 - 3; bp <= c->hi[1] + 3; bp++) RV_EDGE_COL(bp);
+    } else {
+        for (long bp = -3; bp <= -1; bp++) RV_EDGE_COL(bp);
+        for (long bp = Mq - ap + 1; bp <= Mq - ap + 3; bp++) RV_EDGE_COL(bp);
+    }
+#undef RV_EDGE_COL
+    if (e0 <= e1) {
+        /* (the vacuum restored on the next fill covers one range: take the hull) */
+        long u0 = s->used0[k], u1 = s->used1[k];
+        if (u1 < u0) {
+            u0 = e0;
+            u1 = e1;
+        }
+        s->used0[k] = e0 < u0 ? e0 : u0;
+        s->used1[k] = e1 > u1 ? e1 : u1;
+    }
 }
 
 /* Row ap of the previous shell (3 (m - 1)) as channel planes: the pointer to column 0 (b = lo1)
@@ -78,7 +145,10 @@ static const float *soa_row(const rv_subrow_ctx *c, long ap)
     }
     s->used0[k] = v0;
     s->used1[k] = v1;
-    if (b1 < b0) return row;
+    if (b1 < b0) {
+        if (s->edges) soa_edges(c, Mq, ap, row, k);
+        return row;
+    }
     const rv_cell *src = c->prev + (ap - c->lo[0]) * c->wb + (b0 - c->lo[1]);
     float *dst0 = row + (b0 - c->lo[1]);
     long n = b1 - b0 + 1, q = 0;
@@ -94,6 +164,7 @@ static const float *soa_row(const rv_subrow_ctx *c, long ap)
         for (int ch = 0; ch < 8; ch++) dst0[ch * cs + q] = sp[ch];
     }
     memcpy(dst0 + 8 * cs, c->prev_rad + (ap - c->lo[0]) * c->wb + (b0 - c->lo[1]), (size_t)n * sizeof(float));
+    if (s->edges) soa_edges(c, Mq, ap, row, k);
     return row;
 }
 
@@ -107,7 +178,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const double dm = (double)(c->m - 1), dn = (double)c->m, Mp = (double)(M - 3);
     const int cubic = j->interp == RV_CUBIC;
 
-    double w0[RV_ROW], w1[RV_ROW], w2[RV_ROW], rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
+    double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
     int32_t A[RV_ROW], B[RV_ROW];
     float dstep[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW], wa[4][RV_ROW], wb4[4][RV_ROW];
     double fA[RV_ROW], fB[RV_ROW];
@@ -139,9 +210,6 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         double fa = floor(v0), fb = floor(v1);
         fA[i] = fa;
         fB[i] = fb;
-        w0[i] = x0;
-        w1[i] = x1;
-        w2[i] = x2;
         rv[i] = r;
         rp[i] = r - r * inv;
         u0[i] = v0 - fa;
@@ -153,17 +221,21 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     }
     for (int i = 0; i < cnt; i++) c->cur_rad[bs[i] - lo1] = (float)(rv[i] - rad0);
     long nfb = 0;
-    int32_t fbf[RV_ROW], anyfb = 0;
+    int32_t fbf[RV_ROW], nocub[RV_ROW], anyfb = 0;
     const int zy = ey1 != fs1, zz = ey2 != fs2;
     for (int i = 0; i < cnt; i++) {
         long b = bs[i], cc = M - a - b;
-        /* a zero coordinate on another side than the face's, the triangle's single-point edge, or
-         * (cubic) a block not wholly in the octant */
+        /* to the general path: a zero coordinate on another side than the face's, or the
+         * triangle's single-point edge */
         int other = other0 | ((b == 0) & zy) | ((cc == 0) & zz);
         int edge = fA[i] + fB[i] >= Mp;
-        int out = cubic & ((fA[i] < 1.0) | (fB[i] < 1.0) | (Mp - fA[i] - fB[i] - 4.0 < 0.0));
-        fbf[i] = other | edge | out;
+        fbf[i] = other | edge;
         anyfb |= fbf[i];
+        /* A block across an octant edge reads the points there unfolded (soa_edges); no cubic
+         * where a block point has two negative coordinates or its unfolding leaves the lattice,
+         * as the general path decides: a pair of the block's coordinates sums below 0 (the
+         * third is Mp - a - b). */
+        nocub[i] = (fA[i] + fB[i] - 2.0 < 0.0) | (Mp - fB[i] - 2.0 < 0.0) | (Mp - fA[i] - 2.0 < 0.0);
     }
     /* The stencil's rows: a + A - 1 + ia, ia in [0, 3] (cubic) or [1, 2] (linear), for the points
      * kept; a point whose rows would not fit the cache beside the others' goes to the general path
@@ -318,6 +390,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     for (int i = 0; i < cnt; i++) rpo[i] = (float)(rp[i] - rad0);
     for (int i = cnt; i < cnt8; i++) {
         rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
+        nocub[i] = 0;
         for (int k = 0; k < 4; k++) wa[k][i] = wb4[k][i] = 0.0f;
     }
     /* A clipped view shifts by clipped lengths, from each stencil point's exact distance. */
@@ -328,9 +401,8 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
             int ia = k >> 2, ib = k & 3;
             if (!cubic && !((ia == 1 || ia == 2) && (ib == 1 || ib == 2))) continue;
             for (int i = 0; i < cnt; i++) {
-                int32_t ra = A[i] - 1 + ia, rb = B[i] - 1 + ib, rc = -3 - ra - rb;
-                double rq = rv_len_g(g, w0[i] + fs0 * ra * (1.0 / 3.0), w1[i] + fs1 * rb * (1.0 / 3.0),
-                                     w2[i] + fs2 * rc * (1.0 / 3.0));
+                /* the stored distance (of the point unfolded, across an edge), as rv_batch.c reads it */
+                double rq = (double)rows[rr[i] + ia][8 * cs + cb[i] + ib] + rad0;
                 dclip[k][i] = corr * (rq >= rp[i] ? rv_clip_len(rp[i], rq, cs_, ce) : -rv_clip_len(rq, rp[i], cs_, ce));
             }
             for (int i = cnt; i < cnt8; i++) dclip[k][i] = 0.0f;
@@ -340,7 +412,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     /* (a copy of stencil_group per method and kind of group, each unrolled for it) */
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3];
-#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, NULL, lin)
+#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, cubic ? nocub : NULL, lin)
         int redo;
         if (cubic) {
             if (kind == 1) redo = RV_GROUP(1, 1, 0);

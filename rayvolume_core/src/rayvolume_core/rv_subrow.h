@@ -15,11 +15,21 @@ typedef struct {
     long key_m[RV_SOA_SLOTS], key_a[RV_SOA_SLOTS];
     const void *key_prev[RV_SOA_SLOTS];
     long used0[RV_SOA_SLOTS], used1[RV_SOA_SLOTS];   /* the columns not vacuum */
+    int edges;               /* cubic: also the points across the octant's edges (soa_edges) */
 } rv_subrow_soa;
 
 /* Room for rows of up to wbmax points; 0, or -1 when out of memory. */
-int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax);
+int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax, int edges);
 void rv_subrow_soa_free(rv_subrow_soa *s);
+
+/* One octant's face array of the previous shell (rv_persp.c's rv_face, one parity), for the
+ * points a block reads across an octant edge. */
+typedef struct {
+    const rv_cell *cells;
+    const float *rad;
+    long lo[3], hi[3], wb;
+    int empty;
+} rv_subface;
 
 typedef struct {
     long e0[3];              /* lattice point nearest the eye */
@@ -33,6 +43,7 @@ typedef struct {
     const rv_cell *prev;     /* the previous shell's face array */
     const float *prev_rad;   /* and its distances */
     rv_subrow_soa *soa;      /* this thread's rows of it as channel planes */
+    const rv_subface *faces; /* the previous shell's eight face arrays, by octant (bit k: sign k < 0) */
 } rv_subrow_ctx;
 
 /* Update the points b in [b0, b1] of the row (shell m > 4): medium, C and t, distance, and the
