@@ -18,6 +18,17 @@
 #define RV_SEL8(m, a, b) ((rv_v8)(((rv_i8)(a) & (m)) | ((rv_i8)(b) & ~(m))))
 #define RV_MAX0(x) ((rv_v8)((rv_i8)(x) & ((x) > 0.0f)))    /* x > 0 ? x : 0, NaN to 0 */
 
+/* Catmull-Rom weights of fraction f into w[0..3][i] (rv_cubic_weights, written out so that the
+ * callers' loops over i vectorize). */
+RV_AI void cubic_weights_at(float f, float w[4][RV_ROW], int i)
+{
+    float f2 = f * f, f3 = f2 * f;
+    w[0][i] = 0.5f * (-f3 + 2.0f * f2 - f);
+    w[1][i] = 0.5f * (3.0f * f3 - 5.0f * f2 + 2.0f);
+    w[2][i] = 0.5f * (-3.0f * f3 + 4.0f * f2 + f);
+    w[3][i] = 0.5f * (f3 - f2);
+}
+
 /* Stencil point (ia, ib) of the 4x4 blocks of eight points (from i0), all planes: neighbouring
  * columns of one row (kind 1); the same but one column back where back is set, after the
  * crossing points fell behind by a lattice step (kind 2); point by point (kind 0). */

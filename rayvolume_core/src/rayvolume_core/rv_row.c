@@ -246,11 +246,12 @@ void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long z
 }
 
 
-/* ---- Cubic, shell order: the same stages with the 4x4 Catmull-Rom block of the shell lattice
- * around the crossing point, for the voxels whose block lies whole in their octant and in the
- * padded box (the others, near the planes through the eye and the box boundary, are returned to
- * the caller for the general path, which unfolds the block across octant edges).  Cubic's block
- * leans one point outward of the voxel, so the slab order of the linear kernel does not apply. */
+/* ---- Cubic, shell order: the 4x4 Catmull-Rom block of the shell lattice around the crossing
+ * point, eight voxels of an octant's run of a row at a time (stencil_group in rv_group.h), from
+ * the previous shell's rows of that octant gathered once into channel planes (lattice_row), the
+ * points across the octant's edges unfolded into them; only the voxels whose crossing is on the
+ * octant's edge (single-point stencil) go to the caller's general path.  Cubic's block leans one
+ * point outward of the voxel, so the slab order of the linear kernel does not apply. */
 
 int rv_lattice_soa_init(rv_lattice_soa *s, long width)
 {
@@ -418,16 +419,8 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         A[i] = (int32_t)fa;
         B[i] = (int32_t)fb;
         float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
-        /* rv_cubic_weights, written out so that the loop vectorizes */
-        float a2 = al * al, a3 = a2 * al, b2 = be * be, b3 = b2 * be;
-        wa[0][i] = 0.5f * (-a3 + 2.0f * a2 - al);
-        wa[1][i] = 0.5f * (3.0f * a3 - 5.0f * a2 + 2.0f);
-        wa[2][i] = 0.5f * (-3.0f * a3 + 4.0f * a2 + al);
-        wa[3][i] = 0.5f * (a3 - a2);
-        wb[0][i] = 0.5f * (-b3 + 2.0f * b2 - be);
-        wb[1][i] = 0.5f * (3.0f * b3 - 5.0f * b2 + 2.0f);
-        wb[2][i] = 0.5f * (-3.0f * b3 + 4.0f * b2 + be);
-        wb[3][i] = 0.5f * (b3 - b2);
+        cubic_weights_at(al, wa, i);
+        cubic_weights_at(be, wb, i);
         float fd = al + be > 1.0f ? 1.0f : 0.0f;
         dnf[i] = fd;
         wt1[i] = al + fd * (1.0f - be - al);

@@ -270,17 +270,8 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         for (int i = 0; i < cnt; i++) dstep[i] = rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end);
     if (cubic)
         for (int i = 0; i < cnt; i++) {
-            float al = (float)u0[i], be = (float)u1[i];
-            float a2 = al * al, a3 = a2 * al, b2 = be * be, b3 = b2 * be;
-            /* rv_cubic_weights, written out so that the loop vectorizes */
-            wa[0][i] = 0.5f * (-a3 + 2.0f * a2 - al);
-            wa[1][i] = 0.5f * (3.0f * a3 - 5.0f * a2 + 2.0f);
-            wa[2][i] = 0.5f * (-3.0f * a3 + 4.0f * a2 + al);
-            wa[3][i] = 0.5f * (a3 - a2);
-            wb4[0][i] = 0.5f * (-b3 + 2.0f * b2 - be);
-            wb4[1][i] = 0.5f * (3.0f * b3 - 5.0f * b2 + 2.0f);
-            wb4[2][i] = 0.5f * (-3.0f * b3 + 4.0f * b2 + be);
-            wb4[3][i] = 0.5f * (b3 - b2);
+            cubic_weights_at((float)u0[i], wa, i);
+            cubic_weights_at((float)u1[i], wb4, i);
         }
 
     /* the point's own medium: trilinear at thirds of a voxel, zero outside the padded box */
