@@ -18,6 +18,24 @@
 #define RV_SEL8(m, a, b) ((rv_v8)(((rv_i8)(a) & (m)) | ((rv_i8)(b) & ~(m))))
 #define RV_MAX0(x) ((rv_v8)((rv_i8)(x) & ((x) > 0.0f)))    /* x > 0 ? x : 0, NaN to 0 */
 
+/* The kind of each group of eight points (uni[i / 8], for cnt8 points): 1 where their blocks are
+ * in one row at neighbouring columns, 2 where also one column back from some point on (never
+ * before the planes' first column), 0 otherwise. */
+static inline void group_kinds(const int32_t *rr, const int32_t *cb, int cnt8, unsigned char *uni)
+{
+    for (int i = 0; i + 8 <= cnt8; i += 8) {
+        int row = 1, next = 1, back = 1;
+        for (int p = 1; p < 8; p++) {
+            int32_t d = cb[i + p] - cb[i] - p;
+            row &= rr[i + p] == rr[i];
+            next &= d == 0;
+            back &= (d == 0) | (d == -1);
+        }
+        back &= cb[i] > -RV_SOA_PAD;
+        uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
+    }
+}
+
 /* Catmull-Rom weights of fraction f into w[0..3][i] (rv_cubic_weights, written out so that the
  * callers' loops over i vectorize). */
 RV_AI void cubic_weights_at(float f, float w[4][RV_ROW], int i)

@@ -500,16 +500,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     const float *rows[RV_LAT_ROWS];
     for (long k = 0; k <= Rhi - Rlo + 3; k++) rows[k] = lattice_row(j, c, n, o, sg, adx + Rlo + k, borg, cmin - 1, cmax + 3);
     unsigned char uni[RV_ROW / 8];
-    for (int i = 0; i < cnt8; i += 8) {
-        int row = 1, next = 1, back = 1;
-        for (int p = 1; p < 8; p++) {
-            int32_t d = cb[i + p] - cb[i] - p;
-            row &= rr[i + p] == rr[i];
-            next &= d == 0;
-            back &= (d == 0) | (d == -1);
-        }
-        uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
-    }
+    group_kinds(rr, cb, cnt8, uni);
     for (int i = cnt; i < cnt8; i++) {
         rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
         nocub[i] = 0;

@@ -362,18 +362,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         rr[i] = rr[cnt - 1];
         cb[i] = cb[cnt - 1] + (i - cnt + 1);
     }
-    for (int i = 0; i + 8 <= cnt8; i += 8) {
-        int row = 1, next = 1, back = 1;
-        for (int p = 1; p < 8; p++) {
-            int32_t d = cb[i + p] - cb[i] - p;
-            row &= rr[i + p] == rr[i];
-            next &= d == 0;
-            /* at most one step back, and never before column -RV_SOA_PAD */
-            back &= (d == 0) | (d == -1);
-        }
-        back &= cb[i] > -RV_SOA_PAD;
-        uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
-    }
+    group_kinds(rr, cb, cnt8, uni);
     const int clipped = j->clipped;
     const float corr = j->correct ? 1.0f : 0.0f;
     /* the last group's extra lanes computed from zeros, and dropped */
