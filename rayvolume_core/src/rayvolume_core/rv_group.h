@@ -74,7 +74,7 @@ RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int
 }
 
 /* Stencil planes v shifted by d to the crossing point's distance, through the stencil point's
- * medium (as rv_gather_shift does): the shifted (C, t) into s.  Thin media take the series alone
+ * own medium (C - t d e psi, t e^(phi d), e = (e^(phi d) - 1) / (phi d)): the shifted (C, t) into s.  Thin media take the series alone
  * (exact 0), and flag in *big the lanes that needed exp (the caller then redoes the group with
  * exact 1, which gives the same for the others). */
 RV_AI void shift8(const rv_v8 v[RV_SOA_PLANES], const rv_v8 *dp, rv_v8 s[4], int exact, rv_i8 *big)
@@ -117,7 +117,8 @@ RV_AI void shift_of(const rv_v8 v[RV_SOA_PLANES], int k, float dclip[16][RV_ROW]
 
 /* Eight points (from i0) of a row, from their stencils to the interpolated (C, t) and medium at
  * their crossing points (lin[0-3], lin[4-7]); cubic: the 4x4 Catmull-Rom block relative to the
- * linear value, limited (rv_limit_rows), except where nocub (if given) is set.  All in registers.
+ * linear value, limited to the triangle's range by one blend factor for all four channels, except
+ * where nocub (if given) is set.  All in registers.
  * Returns whether a lane needed exp (exact 0): the caller then redoes the group with exact 1. */
 RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb, int kind,
                         int cubic, int exact, const float *dnf, const float *wt1, const float *wt2,
