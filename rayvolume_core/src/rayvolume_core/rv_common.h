@@ -73,6 +73,20 @@ static inline const float *rv_medium(const rv_job *j, size_t q)
     return j->med ? j->med + 4 * q : &j->cells[q].phi;
 }
 
+/* Unfold a formal lattice point of an octant's plane that fell outside the octant (one negative
+ * coordinate) onto the neighbouring octant across that edge (signs s flipped there); 1 for a
+ * point inside the octant, 0 when it cannot be unfolded (near a vertex). */
+static inline int rv_unfold(long *a, long *b, long *c, int s[3])
+{
+    int neg = (*a < 0) + (*b < 0) + (*c < 0);
+    if (neg == 0) return 1;
+    if (neg > 1) return 0;
+    if (*a < 0) { *b += *a; *c += *a; *a = -*a; s[0] = -s[0]; }
+    else if (*b < 0) { *a += *b; *c += *b; *b = -*b; s[1] = -s[1]; }
+    else { *a += *c; *b += *c; *c = -*c; s[2] = -s[2]; }
+    return *a >= 0 && *b >= 0 && *c >= 0;
+}
+
 static inline int rv_in_pad(const rv_job *j, long i, long y, long k)
 {
     return i >= -1 && i <= j->nx && y >= -1 && y <= j->ny && k >= -1 && k <= j->nz;

@@ -18,6 +18,19 @@
 #define RV_SEL8(m, a, b) ((rv_v8)(((rv_i8)(a) & (m)) | ((rv_i8)(b) & ~(m))))
 #define RV_MAX0(x) ((rv_v8)((rv_i8)(x) & ((x) > 0.0f)))    /* x > 0 ? x : 0, NaN to 0 */
 
+/* Column col of a row's planes: a lattice point's cell (C, t, medium) and distance, or vacuum
+ * (cell NULL). */
+static inline void plane_column(float *row0, long cs, long col, const rv_cell *cell, float rad)
+{
+    if (!cell) {
+        for (int ch = 0; ch < RV_SOA_PLANES; ch++) row0[ch * cs + col] = ch == 3 ? 1.0f : 0.0f;
+        return;
+    }
+    const float *f = (const float *)cell;
+    for (int ch = 0; ch < 8; ch++) row0[ch * cs + col] = f[ch];
+    row0[8 * cs + col] = rad;
+}
+
 /* The kind of each group of eight points (uni[i / 8], for cnt8 points): 1 where their blocks are
  * in one row at neighbouring columns, 2 where also one column back from some point on (never
  * before the planes' first column), 0 otherwise. */

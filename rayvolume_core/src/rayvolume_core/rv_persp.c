@@ -58,19 +58,6 @@ static inline int octant_sign(long d, double f)
 
 
 
-/* Unfold a formal lattice point of the octant's plane that fell outside the octant (one negative
- * coordinate) onto the neighbouring octant across that edge; 0 when it cannot (near a vertex). */
-static inline int unfold(long *a, long *b, long *c, int s[3])
-{
-    int neg = (*a < 0) + (*b < 0) + (*c < 0);
-    if (neg == 0) return 1;
-    if (neg > 1) return 0;
-    if (*a < 0) { *b += *a; *c += *a; *a = -*a; s[0] = -s[0]; }
-    else if (*b < 0) { *a += *b; *c += *b; *b = -*b; s[1] = -s[1]; }
-    else { *a += *c; *b += *c; *c = -*c; s[2] = -s[2]; }
-    return *a >= 0 && *b >= 0 && *c >= 0;
-}
-
 /* Linear interpolation in the triangle of the lattice (sum m) that contains (u0, u1). */
 typedef struct {
     long a[3], b[3];
@@ -179,7 +166,7 @@ static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A,
             int k = 3 + 4 * ia + ib;
             long a = A - 1 + ia, b = B - 1 + ib, c = m - a - b;
             int ss[3] = {s[0], s[1], s[2]};
-            if (ok && unfold(&a, &b, &c, ss)) {
+            if (ok && rv_unfold(&a, &b, &c, ss)) {
                 lattice_point(lat, ss, a, b, c, bt, k, i);
                 bt->w[k][i] = wa[ia] * wb[ib];
             } else {

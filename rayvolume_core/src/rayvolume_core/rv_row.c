@@ -282,35 +282,15 @@ void rv_lattice_soa_free(rv_lattice_soa *s)
 static void lattice_columns_general(const rv_job *j, const rv_row_ctx *c, const int s[3], long N, long a, long borg,
                                     long b0, long b1, float *row0, long cs)
 {
-    const float *cf = (const float *)j->cells;
     for (long col = b0; col <= b1; col++) {
         long b = col + borg;
         long p[3] = {a, b, N - a - b};
-        int neg = (p[0] < 0) + (p[1] < 0) + (p[2] < 0), ok = neg <= 1;
-        long x = 0, y = 0, z = 0;
-        if (ok && neg == 1) {
-            int k = p[0] < 0 ? 0 : (p[1] < 0 ? 1 : 2);
-            long v = p[k];
-            for (int q = 0; q < 3; q++) p[q] = q == k ? -v : p[q] + v;
-            ok = p[0] >= 0 && p[1] >= 0 && p[2] >= 0;
-            /* the neighbour's sign along the unfolded axis */
-            x = c->e0[0] + (k == 0 ? -s[0] : s[0]) * p[0];
-            y = c->e0[1] + (k == 1 ? -s[1] : s[1]) * p[1];
-            z = c->e0[2] + (k == 2 ? -s[2] : s[2]) * p[2];
-        } else {
-            x = c->e0[0] + s[0] * p[0];
-            y = c->e0[1] + s[1] * p[1];
-            z = c->e0[2] + s[2] * p[2];
-        }
+        int so[3] = {s[0], s[1], s[2]};
+        int ok = rv_unfold(&p[0], &p[1], &p[2], so);
+        long x = c->e0[0] + so[0] * p[0], y = c->e0[1] + so[1] * p[1], z = c->e0[2] + so[2] * p[2];
         ok = ok && rv_in_pad(j, x, y, z);
-        if (!ok) {
-            for (int ch = 0; ch < RV_SOA_PLANES; ch++) row0[ch * cs + col] = ch == 3 ? 1.0f : 0.0f;
-            continue;
-        }
-        size_t q = rv_idx(j, x, y, z);
-        const float *cell = cf + 8 * q;
-        for (int ch = 0; ch < 8; ch++) row0[ch * cs + col] = cell[ch];
-        row0[8 * cs + col] = j->rad[q];
+        size_t q = ok ? rv_idx(j, x, y, z) : 0;
+        plane_column(row0, cs, col, ok ? &j->cells[q] : NULL, ok ? j->rad[q] : 0.0f);
     }
 }
 

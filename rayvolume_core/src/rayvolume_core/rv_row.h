@@ -14,7 +14,7 @@
 #define RV_SOA_SLOTS 16
 
 /* The voxel lattice's: rows of one octant of the previous shell, the points across the octant's
- * edges unfolded onto the neighbouring octant (as unfold() in rv_persp.c) so that a block that
+ * edges unfolded onto the neighbouring octant (rv_unfold) so that a block that
  * crosses an edge reads them in place; columns filled as asked (got0..got1), for one thread. */
 #define RV_LAT_ROWS 8            /* rows kept per (y, z) octant pair, by row index mod 8 */
 #define RV_LAT_SLOTS (4 * RV_LAT_ROWS)

@@ -47,31 +47,18 @@ void rv_subrow_soa_free(rv_subrow_soa *s)
 }
 
 /* Column col of a row's planes: the previous shell's point (ap, bp, Mq - ap - bp) with one
- * negative coordinate, unfolded onto the neighbouring octant's face (as unfold() in rv_persp.c and
- * the general path's lattice_point), vacuum where that fails or it lies outside that face. */
+ * negative coordinate, unfolded onto the neighbouring octant's face (rv_unfold, as the general
+ * path's lattice_point does), vacuum where that fails or it lies outside that face. */
 static void soa_unfolded(const rv_subrow_ctx *c, long Mq, long ap, long bp, float *row0, long cs, long col)
 {
     long p[3] = {ap, bp, Mq - ap - bp};
     int s[3] = {c->fs[0], c->fs[1], c->fs[2]};
-    int neg = (p[0] < 0) + (p[1] < 0) + (p[2] < 0), ok = neg == 1;
-    if (ok) {
-        int k = p[0] < 0 ? 0 : (p[1] < 0 ? 1 : 2);
-        long v = p[k];
-        for (int q = 0; q < 3; q++) p[q] = q == k ? -v : p[q] + v;
-        s[k] = -s[k];
-        ok = p[0] >= 0 && p[1] >= 0 && p[2] >= 0;
-    }
+    int ok = rv_unfold(&p[0], &p[1], &p[2], s);
     const rv_subface *f = &c->faces[(s[0] < 0) | ((s[1] < 0) << 1) | ((s[2] < 0) << 2)];
     ok = ok && !f->empty;
     for (int q = 0; q < 3; q++) ok = ok && p[q] >= f->lo[q] && p[q] <= f->hi[q];
-    if (!ok) {
-        for (int ch = 0; ch < RV_SOA_PLANES; ch++) row0[ch * cs + col] = ch == 3 ? 1.0f : 0.0f;
-        return;
-    }
-    size_t q = (size_t)(p[0] - f->lo[0]) * f->wb + (size_t)(p[1] - f->lo[1]);
-    const float *cell = (const float *)&f->cells[q];
-    for (int ch = 0; ch < 8; ch++) row0[ch * cs + col] = cell[ch];
-    row0[8 * cs + col] = f->rad[q];
+    size_t q = ok ? (size_t)(p[0] - f->lo[0]) * f->wb + (size_t)(p[1] - f->lo[1]) : 0;
+    plane_column(row0, cs, col, ok ? &f->cells[q] : NULL, ok ? f->rad[q] : 0.0f);
 }
 
 /* The columns of row ap that a block next to an octant edge reads across it: b < 0 (up to three
