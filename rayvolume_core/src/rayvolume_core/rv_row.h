@@ -25,8 +25,8 @@ typedef struct {
     int key_o[RV_LAT_SLOTS];
 } rv_lattice_soa;
 
-/* Room for shells up to nmax; 0, or -1 when out of memory. */
-int rv_lattice_soa_init(rv_lattice_soa *s, long nmax);
+/* Room for rows of up to width columns (the padded grid's py); 0, or -1 when out of memory. */
+int rv_lattice_soa_init(rv_lattice_soa *s, long width);
 void rv_lattice_soa_free(rv_lattice_soa *s);
 
 typedef struct {
