@@ -1,8 +1,30 @@
 # The extension is declared here because pyproject.toml cannot say py_limited_api.
 import glob
 import os
+import platform
 
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+# Kernels built on stencil_group (rv_group.h) work in eight-float registers; where the compiler
+# widens their other loops to 16 floats, those loads of what the groups stored stall on store
+# forwarding (cubic and the sub-grid 5-8% slower).  The linear row kernel gains from 16.
+NARROW_VECTORS = {"rv_cubic.c", "rv_subrow.c"}
+
+
+class BuildExt(build_ext):
+    def build_extensions(self):
+        compile_one = getattr(self.compiler, "_compile", None)
+        x86 = platform.machine().lower() in ("x86_64", "amd64")
+        if self.compiler.compiler_type == "unix" and x86 and compile_one is not None:
+            def _compile(obj, src, ext, cc_args, extra_postargs, pp_opts):
+                if os.path.basename(src) in NARROW_VECTORS:
+                    extra_postargs = list(extra_postargs) + ["-mprefer-vector-width=256"]
+                return compile_one(obj, src, ext, cc_args, extra_postargs, pp_opts)
+
+            self.compiler._compile = _compile
+        super().build_extensions()
+
 
 src = os.path.join("src", "rayvolume_core")
 setup(
@@ -18,5 +40,6 @@ setup(
             extra_link_args=["-pthread"],
         )
     ],
+    cmdclass={"build_ext": BuildExt},
     options={"bdist_wheel": {"py_limited_api": "cp311"}},
 )

@@ -103,6 +103,33 @@ static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float li
     }
 }
 
+/* Crossing point in the octant's coordinates, then relative to the voxel's own (|dx|, |dy|, |dz|):
+ * the eye may be 1e11 voxels away, but the stencil is always within a few voxels. Also the voxel's
+ * distance rv and the crossing point's rp. */
+static inline void rv_crossing(const rv_job *j, const rv_row_ctx *c, long n, double y, double z, double *u0r,
+                               double *u1r, double *rvp, double *rpp)
+{
+    const double *g = j->g;
+    const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
+    const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
+    const double dm = (double)(n - 1), dn = (double)n;
+    double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : (f1 < 0.0 ? -1.0 : 1.0));
+    double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : (f2 < 0.0 ? -1.0 : 1.0));
+    double w1 = y - f1, w2 = z - f2;
+    double rv = rv_len_g(g, w0c, w1, w2);
+    double sf = s0 * f0 + s1 * f1 + s2 * f2;
+    double lam = (dm - sf) / (dn - sf);
+    double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
+    u0 = u0 > 0.0 ? u0 : 0.0;
+    u1 = u1 > 0.0 ? u1 : 0.0;
+    double su = u0 + u1;
+    double sc = su > dm ? dm / su : 1.0;
+    *u0r = u0 * sc - adx;
+    *u1r = u1 * sc - fabs(y);
+    *rvp = rv;
+    *rpp = rv - rv / (dn - sf);
+}
+
 /* Whether the row kernel can index this job's cells with 32-bit offsets. */
 static inline int rv_row_fits(const rv_job *j)
 {
