@@ -8,7 +8,7 @@ from setuptools.command.build_ext import build_ext
 
 # Kernels built on stencil_group (rv_group.h) work in eight-float registers; where the compiler
 # widens their other loops to 16 floats, those loads of what the groups stored stall on store
-# forwarding (cubic and the sub-grid 5-8% slower).  The linear row kernel gains from 16.
+# forwarding (cubic 7%, the sub-grid 2-6% slower).  The linear row kernel gains from 16.
 NARROW_VECTORS = {"rv_cubic.c", "rv_subrow.c"}
 
 

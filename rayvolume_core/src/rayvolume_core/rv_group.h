@@ -1,5 +1,5 @@
 /* Stencils of shell rows in channel planes, eight points of a row at a time in vector registers
- * (rv_subrow.c, rv_row.c).  A row of the previous shell is stored as RV_SOA_PLANES planes (C, t,
+ * (rv_subrow.c, rv_cubic.c).  A row of the previous shell is stored as RV_SOA_PLANES planes (C, t,
  * medium, distance from the eye minus rad0) of cs floats, one column per lattice point, so that the
  * stencil point (ia, ib) of eight neighbouring points is one load per plane: rows[rr + ia] + cb + ib
  * (kind 1), the same with one column back from where the crossing points fell a lattice step
@@ -187,7 +187,7 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
         for (int ch = 0; ch < 4; ch++) Md[2][ch] = v[4 + ch];
     }
     /* v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; the medium as a
-     * sum of non-negative terms (see cubic_chunk in rv_row.c) */
+     * sum of non-negative terms (see row_chunk in rv_row.c) */
     rv_v8 L[4], w0 = 1.0f - w1 - w2;
     w0 = RV_MAX0(w0);
     for (int ch = 0; ch < 4; ch++) {

@@ -30,7 +30,6 @@ typedef struct {
     float wt1[RV_ROW], wt2[RV_ROW], dstep[RV_ROW], delta[3][RV_ROW];
 } rv_row_geo;
 
-
 RV_CLONES
 static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
 {

@@ -1,4 +1,4 @@
-/* Linear shell update of the voxel lattice, a row at a time (see rv_row.c). */
+/* Shell update of the voxel lattice, a row at a time: linear (rv_row.c) and cubic (rv_cubic.c). */
 #ifndef RV_ROW_H
 #define RV_ROW_H
 
@@ -37,7 +37,7 @@ typedef struct {
     rv_lattice_soa *soa;     /* cubic: this thread's rows of the previous shell */
 } rv_row_ctx;
 
-/* Shared by the row kernels (rv_row.c, rv_subrow.c). */
+/* Shared by the row kernels (rv_row.c, rv_cubic.c, rv_subrow.c). */
 static inline double rv_len_g(const double *g, double w0, double w1, double w2)
 {
     double q = w0 * (g[0] * w0 + 2.0 * g[1] * w1 + 2.0 * g[2] * w2) + w1 * (g[4] * w1 + 2.0 * g[5] * w2) +
