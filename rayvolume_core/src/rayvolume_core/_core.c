@@ -93,6 +93,18 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
  * 2: emission), or -1. */
 static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
 
+/* A voxel's medium (extinction, emission RGB) as one 16-byte vector: emission's three floats
+ * loaded with the one before them, whose place the extinction takes (z >= 1 of a row, so that the
+ * load stays inside the array); one vector store instead of four scalar ones. */
+typedef float rv_v4 __attribute__((vector_size(16)));
+static inline rv_v4 medium_of(const float *ext, const float *emi, long v)
+{
+    rv_v4 m;
+    memcpy(&m, emi + 3 * v - 1, sizeof m);
+    m[0] = ext[v];
+    return m;
+}
+
 /* First invalid value of one row (nz voxels), or -1; which = 1: extinction, 2: emission. */
 static long row_first_bad(const float *ext, const float *emi, long nz, int *which)
 {
@@ -129,25 +141,25 @@ long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, in
                 memset(mrow, 0, 4 * sizeof(float));
                 memset(mrow + 4 * (j->pz - 1), 0, 4 * sizeof(float));
                 mrow += 4;
-                for (long z = 0; z < j->nz; z++, v++) {
-                    mrow[4 * z] = ext[v];
-                    mrow[4 * z + 1] = emi[3 * v];
-                    mrow[4 * z + 2] = emi[3 * v + 1];
-                    mrow[4 * z + 3] = emi[3 * v + 2];
+                mrow[0] = ext[v];
+                memcpy(mrow + 1, emi + 3 * v, 3 * sizeof(float));
+                for (long z = 1; z < j->nz; z++) {
+                    rv_v4 m = medium_of(ext, emi, v + z);
+                    memcpy(mrow + 4 * z, &m, sizeof m);
                 }
                 continue;
             }
             row[0] = empty_cell;
             row[j->pz - 1] = empty_cell;
             row++;
-            for (long z = 0; z < j->nz; z++, v++) {
-                rv_cell *c = &row[z];
-                c->c[0] = c->c[1] = c->c[2] = 0.0f;
-                c->t = 1.0f;
-                c->phi = ext[v];
-                c->psi[0] = emi[3 * v];
-                c->psi[1] = emi[3 * v + 1];
-                c->psi[2] = emi[3 * v + 2];
+            row[0] = empty_cell;
+            row[0].phi = ext[v];
+            memcpy(row[0].psi, emi + 3 * v, 3 * sizeof(float));
+            const rv_v4 start = {0.0f, 0.0f, 0.0f, 1.0f};     /* C = 0, t = 1 */
+            for (long z = 1; z < j->nz; z++) {
+                rv_v4 m = medium_of(ext, emi, v + z);
+                memcpy(row[z].c, &start, sizeof start);
+                memcpy(&row[z].phi, &m, sizeof m);
             }
         }
     return -1;
@@ -405,6 +417,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     held = cached;
     /* the perspective sub-grid reads only the medium from the voxels */
     j.med = !exact && !ortho && subgrid == 3 ? (float *)j.cells : NULL;
+    j.stage = j.med ? j.med + 4 * ncell : NULL;     /* 4 floats per voxel of the 8 of a cell */
 
     int which = 0, rc = 0;
     long bad;

@@ -239,8 +239,7 @@ void rv_batch_run(rv_job *j, rv_batch *b)
         c->t = res.t[i];
         long o = b->outv[i];
         if (o >= 0) {
-            memcpy(&j->out_c[3 * o], c->c, 3 * sizeof(float));
-            j->out_t[o] = c->t;
+            rv_put_voxel(j, o, c->c, c->t);
         }
     }
 }

@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
@@ -40,9 +41,25 @@ typedef struct {
     float *med;              /* perspective sub-grid: the medium alone, 4 floats (phi, psi) per padded
                               * voxel, in the cells' memory (the sub-grid keeps C and t in its face
                               * arrays; half the bytes per voxel for its trilinear samples) */
+    float *stage;            /* perspective sub-grid: each voxel's (C, t) as 4 floats in output order, in
+                              * the cells' other half, written where its octant reaches it and copied
+                              * to the outputs at the end (one scattered cache line per voxel, not two) */
     int slab_fill;           /* cells are filled slab by slab by the kernel, not beforehand */
     atomic_int input_bad;    /* slab fill met an invalid input (then the outputs are discarded) */
 } rv_job;
+
+/* The result of output voxel v (unpadded, flat). */
+static inline void rv_put_voxel(rv_job *j, long v, const float c[3], float t)
+{
+    float *o = j->stage ? j->stage + 4 * v : NULL;
+    if (o) {
+        memcpy(o, c, 3 * sizeof(float));
+        o[3] = t;
+        return;
+    }
+    memcpy(&j->out_c[3 * v], c, 3 * sizeof(float));
+    j->out_t[v] = t;
+}
 
 static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
 {
@@ -196,6 +213,9 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg);
 /* Copy the medium of x-slabs [x0, x1) into the padded cells (when write), resetting C and t; returns
  * the flat index of the first invalid input voxel (which: 1 extinction, 2 emission), or -1. */
 long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which);
+
+/* Unpadded outputs from the padded cells' C and t, for the x-slab [x0, x1). */
+void rv_copy_out(rv_job *j, long x0, long x1);
 
 /* Whether rv_run_persp will run in slab order (linear, voxel lattice). */
 int rv_persp_slab_order(const rv_job *j);

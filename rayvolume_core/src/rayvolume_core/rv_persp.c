@@ -262,8 +262,6 @@ static long take_block(atomic_ullong *st, long nblocks, int back)
     }
 }
 
-static void copy_out(rv_job *j, long x0, long x1);
-
 static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     voxel_arg *va = argp;
@@ -346,22 +344,25 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     }
     if (fb) rv_lattice_soa_free(&soa);
     free(fb);
-    copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
+    rv_copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }
 
-/* Unpadded outputs from the padded cells, for the x-slab [x0, x1). */
-static void copy_out(rv_job *j, long x0, long x1)
+void rv_copy_out(rv_job *j, long x0, long x1)
 {
     for (long x = x0; x < x1; x++)
         for (long y = 0; y < j->ny; y++) {
             const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
             size_t v = ((size_t)x * j->ny + y) * j->nz;
-            for (long z = 0; z < j->nz; z++, v++) {
-                j->out_c[3 * v] = row[z].c[0];
-                j->out_c[3 * v + 1] = row[z].c[1];
-                j->out_c[3 * v + 2] = row[z].c[2];
-                j->out_t[v] = row[z].t;
+            float *oc = &j->out_c[3 * v], *ot = &j->out_t[v];
+            /* a cell's (C, t) as one 16-byte store, its fourth float overwritten by the next
+             * voxel's C (the row's last voxel: three floats) */
+            long z = 0;
+            for (; z + 1 < j->nz; z++) {
+                memcpy(oc + 3 * z, &row[z], 4 * sizeof(float));     /* c[3], t */
+                ot[z] = row[z].t;
             }
+            memcpy(oc + 3 * z, row[z].c, 3 * sizeof(float));
+            ot[z] = row[z].t;
         }
 }
 
@@ -716,8 +717,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                     for (int ax = 0; ax < 3; ax++) w[ax] = fs[ax] * (ax == 0 ? a : ax == 1 ? b : c) / 3.0 - g->f[ax];
                     row_rad[b - fc->lo[1]] = (float)(rv_len(j, w) - j->rad0);
                     if (outv >= 0) {
-                        memcpy(&j->out_c[3 * outv], out->c, 3 * sizeof(float));
-                        j->out_t[outv] = out->t;
+                        rv_put_voxel(j, outv, out->c, out->t);
                     }
                 }
                 /* batches never span rows: same result for any number of threads */
@@ -744,6 +744,17 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     }
     if (fb) rv_subrow_soa_free(&soa);
     free(fb);
+    if (j->stage) {
+        /* (after the last shell's barrier: every voxel is staged) */
+        size_t nv = (size_t)j->nx * j->ny * j->nz, v0 = nv * (size_t)tid / (size_t)nth, v1 = nv * (size_t)(tid + 1) / (size_t)nth;
+        const float *s = j->stage;
+        for (size_t v = v0; v < v1; v++) {
+            j->out_c[3 * v] = s[4 * v];
+            j->out_c[3 * v + 1] = s[4 * v + 1];
+            j->out_c[3 * v + 2] = s[4 * v + 2];
+            j->out_t[v] = s[4 * v + 3];
+        }
+    }
 }
 
 /* The face arrays are kept between builds, as the padded cells are (_core.c): fresh pages cost

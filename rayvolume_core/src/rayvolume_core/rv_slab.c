@@ -46,18 +46,7 @@ static void wait_for(const rv_slab_plan *p, int u, long n)
 
 static void copy_slab(rv_job *j, long x)
 {
-    if (x < 0 || x >= j->nx) return;
-    for (long y = 0; y < j->ny; y++) {
-        const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
-        size_t v = ((size_t)x * j->ny + y) * j->nz;
-        float *oc = &j->out_c[3 * v], *ot = &j->out_t[v];
-        for (long z = 0; z < j->nz; z++) {
-            oc[3 * z] = row[z].c[0];
-            oc[3 * z + 1] = row[z].c[1];
-            oc[3 * z + 2] = row[z].c[2];
-            ot[z] = row[z].t;
-        }
-    }
+    if (x >= 0 && x < j->nx) rv_copy_out(j, x, x + 1);
 }
 
 void rv_slab_task(rv_job *j, const rv_slab_geo *g, rv_slab_plan *p, rv_exact_row_fn exact_row)

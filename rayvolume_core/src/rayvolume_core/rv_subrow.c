@@ -439,8 +439,7 @@ long rv_subrow_run(rv_job *j, const rv_subrow_ctx *c, long b0, long b1, long *fb
             if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) continue;
             size_t v = ((size_t)x * j->ny + y) * j->nz + z;
             const rv_cell *o = &c->cur[bb - c->lo[1]];
-            memcpy(&j->out_c[3 * v], o->c, 3 * sizeof(float));
-            j->out_t[v] = o->t;
+            rv_put_voxel(j, (long)v, o->c, o->t);
         }
     }
     return nfb;
