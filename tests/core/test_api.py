@@ -137,6 +137,26 @@ def test_low_level_entry_checks_buffers_itself():
         rc._core._build(*bad)
 
 
+def test_atlas_entry_checks_buffers_as_build_does():
+    """_pack_atlas (the add-on's per-frame atlas) takes the same float32 checks as _build: dtype a
+    TypeError, layout or a read-only output a ValueError, each naming the argument."""
+    col = np.zeros((4, 5, 6, 3), np.float32)
+    tra = np.ones((4, 5, 6), np.float32)
+    out = np.empty((2 * 5, 2 * 6, 4), np.float32)      # 4 tiles in 2 columns
+    rc._core._pack_atlas(col, tra, out, 2, 1.0)
+    assert np.array_equal(out[..., 3], np.ones((10, 12), np.float32))
+    with pytest.raises(TypeError, match="color"):
+        rc._core._pack_atlas(col.astype(np.float64), tra, out, 2, 1.0)
+    with pytest.raises(TypeError, match="transmittance"):
+        rc._core._pack_atlas(col, tra.astype(np.float16), out, 2, 1.0)
+    with pytest.raises(ValueError, match="color"):
+        rc._core._pack_atlas(col[::-1], tra, out, 2, 1.0)
+    ro = out.copy()
+    ro.flags.writeable = False
+    with pytest.raises(ValueError, match="out"):
+        rc._core._pack_atlas(col, tra, ro, 2, 1.0)
+
+
 def test_rgb_extinction_gives_rgb_transmittance():
     ext = np.stack([EXT, 2 * EXT, 0 * EXT], -1)
     c, t = rc.build(ext, EMI, eye=(1.5, 2.0, 2.5))

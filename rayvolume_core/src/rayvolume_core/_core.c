@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "rv_common.h"
+#include "rv_pybuf.h"
 
 typedef struct {
     Py_buffer ext, emi, col, tra;
@@ -23,28 +24,10 @@ static void release(rv_buffers *b)
     if (b->have_tra) PyBuffer_Release(&b->tra);
 }
 
-static int is_float32(const Py_buffer *v)
-{
-    const char *f = v->format ? v->format : "B";
-    if (*f == '<' || *f == '=' || *f == '@') f++;
-    return v->itemsize == 4 && f[0] == 'f' && f[1] == '\0';
-}
-
 static int get_buffer(PyObject *obj, Py_buffer *view, int writable, const char *name, int ndim,
                       const Py_ssize_t *shape, int last)
 {
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) != 0) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s float32 array", name,
-                     writable ? " writable" : "");
-        return -1;
-    }
-    if (!is_float32(view)) {
-        PyErr_Format(PyExc_TypeError, "%s must have dtype float32", name);
-        PyBuffer_Release(view);
-        return -1;
-    }
+    if (rv_float32_buffer(obj, view, writable, name) != 0) return -1;
     if (view->ndim != ndim || (last && view->shape[ndim - 1] != last)) {
         PyErr_Format(PyExc_ValueError, "%s must have %d dimensions%s", name, ndim,
                      last ? " with the last of size 3" : "");

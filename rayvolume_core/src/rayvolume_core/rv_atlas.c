@@ -7,24 +7,7 @@
 
 #include <string.h>
 
-static int float32_buffer(PyObject *obj, Py_buffer *view, int writable, const char *name)
-{
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) != 0) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s float32 array", name,
-                     writable ? " writable" : "");
-        return -1;
-    }
-    const char *f = view->format ? view->format : "B";
-    if (*f == '<' || *f == '=' || *f == '@') f++;
-    if (view->itemsize != 4 || f[0] != 'f' || f[1] != '\0') {
-        PyBuffer_Release(view);
-        PyErr_Format(PyExc_ValueError, "%s must have dtype float32", name);
-        return -1;
-    }
-    return 0;
-}
+#include "rv_pybuf.h"
 
 static void pack(const float *color, const float *trans, float alpha, float *out,
                  Py_ssize_t nx, Py_ssize_t ny, Py_ssize_t nz, Py_ssize_t cols, Py_ssize_t tiles)
@@ -64,7 +47,7 @@ PyObject *rv_py_pack_atlas(PyObject *self, PyObject *args)
     Py_buffer c, t, o;
     int have_c = 0, have_t = 0, have_o = 0;
     PyObject *result = NULL;
-    if (float32_buffer(col_o, &c, 0, "color") != 0) goto done;
+    if (rv_float32_buffer(col_o, &c, 0, "color") != 0) goto done;
     have_c = 1;
     if (c.ndim != 4 || c.shape[3] != 3 || c.shape[0] < 1 || c.shape[1] < 1 || c.shape[2] < 1) {
         PyErr_SetString(PyExc_ValueError, "color must have shape (nx, ny, nz, 3)");
@@ -72,7 +55,7 @@ PyObject *rv_py_pack_atlas(PyObject *self, PyObject *args)
     }
     Py_ssize_t nx = c.shape[0], ny = c.shape[1], nz = c.shape[2];
     if (tra_o != Py_None) {
-        if (float32_buffer(tra_o, &t, 0, "transmittance") != 0) goto done;
+        if (rv_float32_buffer(tra_o, &t, 0, "transmittance") != 0) goto done;
         have_t = 1;
         if (t.ndim != 3 || t.shape[0] != nx || t.shape[1] != ny || t.shape[2] != nz) {
             PyErr_SetString(PyExc_ValueError, "transmittance must have shape (nx, ny, nz) like color");
@@ -84,7 +67,7 @@ PyObject *rv_py_pack_atlas(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t rows = (nx + cols - 1) / cols;
-    if (float32_buffer(out_o, &o, 1, "out") != 0) goto done;
+    if (rv_float32_buffer(out_o, &o, 1, "out") != 0) goto done;
     have_o = 1;
     if (o.len != rows * ny * cols * nz * 4 * (Py_ssize_t)sizeof(float)) {
         PyErr_SetString(PyExc_ValueError, "out must hold rows * ny x cols * nz RGBA texels");
