@@ -746,7 +746,8 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     free(fb);
     if (j->stage) {
         /* (after the last shell's barrier: every voxel is staged) */
-        size_t nv = (size_t)j->nx * j->ny * j->nz, v0 = nv * (size_t)tid / (size_t)nth, v1 = nv * (size_t)(tid + 1) / (size_t)nth;
+        size_t nv = (size_t)j->nx * j->ny * j->nz;
+        size_t v0 = nv * (size_t)tid / (size_t)nth, v1 = nv * (size_t)(tid + 1) / (size_t)nth;
         const float *s = j->stage;
         for (size_t v = v0; v < v1; v++) {
             j->out_c[3 * v] = s[4 * v];
