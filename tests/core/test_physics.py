@@ -117,6 +117,40 @@ def test_results_do_not_depend_on_thread_count():
             np.testing.assert_array_equal(a[1], b[1])
 
 
+def test_builds_from_two_python_threads_at_once_agree():
+    """The GIL is released during a build, so two Python threads can build at once: one takes the
+    kept working arrays, the other private ones (and the sub-grid stages its voxels in whichever it
+    has). Every result must equal the same build done alone."""
+    import threading
+
+    ext, emi = smooth_volume()
+    eyes = [(10.3, 11.6, 9.2), (-6.0, 4.5, 30.0)]
+    jobs = [(eye, interp, sub) for eye in eyes for interp, sub in METHODS]
+    alone = {job: rc.build(ext, emi, eye=job[0], interpolation=job[1], subgrid=job[2], threads=1) for job in jobs}
+    got, errors = {}, []
+    start = threading.Barrier(2)
+
+    def run(part):
+        try:
+            start.wait()
+            for _ in range(2):
+                for job in part:
+                    got[job] = rc.build(ext, emi, eye=job[0], interpolation=job[1], subgrid=job[2], threads=1)
+        except Exception as exc:   # (reported below: an exception in a thread would be lost)
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(jobs[k::2],)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert set(got) == set(jobs)
+    for job in jobs:
+        np.testing.assert_array_equal(got[job][0], alone[job][0])
+        np.testing.assert_array_equal(got[job][1], alone[job][1])
+
+
 def test_exact_march_keeps_emission_proportional():
     """Sparse random media seen through a sheared index_to_world, eye on a voxel centre: the exact
     march's quadrature once missed C = S (1 - t) by up to 7e-6 (3.4e-6 relative)."""
