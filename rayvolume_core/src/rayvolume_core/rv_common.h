@@ -61,6 +61,21 @@ static inline void rv_put_voxel(rv_job *j, long v, const float c[3], float t)
     j->out_t[v] = t;
 }
 
+/* n voxels' (C, t), four floats every stride floats of src, into the outputs oc (3 floats each) and
+ * ot: one 16-byte store per voxel, its fourth float overwritten by the next voxel's C (the last
+ * voxel's three floats alone, so that nothing past the run is touched). */
+static inline void rv_put_run(float *oc, float *ot, const float *src, long stride, long n)
+{
+    if (n < 1) return;
+    long z = 0;
+    for (; z + 1 < n; z++) {
+        memcpy(oc + 3 * z, src + stride * z, 4 * sizeof(float));
+        ot[z] = src[stride * z + 3];
+    }
+    memcpy(oc + 3 * z, src + stride * z, 3 * sizeof(float));
+    ot[z] = src[stride * z + 3];
+}
+
 static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
 {
     return ((size_t)(i + 1) * (size_t)j->py + (size_t)(y + 1)) * (size_t)j->pz + (size_t)(k + 1);

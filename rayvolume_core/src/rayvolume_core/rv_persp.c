@@ -353,16 +353,8 @@ void rv_copy_out(rv_job *j, long x0, long x1)
         for (long y = 0; y < j->ny; y++) {
             const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
             size_t v = ((size_t)x * j->ny + y) * j->nz;
-            float *oc = &j->out_c[3 * v], *ot = &j->out_t[v];
-            /* a cell's (C, t) as one 16-byte store, its fourth float overwritten by the next
-             * voxel's C (the row's last voxel: three floats) */
-            long z = 0;
-            for (; z + 1 < j->nz; z++) {
-                memcpy(oc + 3 * z, &row[z], 4 * sizeof(float));     /* c[3], t */
-                ot[z] = row[z].t;
-            }
-            memcpy(oc + 3 * z, row[z].c, 3 * sizeof(float));
-            ot[z] = row[z].t;
+            _Static_assert(offsetof(rv_cell, t) == 3 * sizeof(float), "a cell starts with c[3], t");
+            rv_put_run(&j->out_c[3 * v], &j->out_t[v], (const float *)row, sizeof(rv_cell) / sizeof(float), j->nz);
         }
 }
 
@@ -748,13 +740,7 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         /* (after the last shell's barrier: every voxel is staged) */
         size_t nv = (size_t)j->nx * j->ny * j->nz;
         size_t v0 = nv * (size_t)tid / (size_t)nth, v1 = nv * (size_t)(tid + 1) / (size_t)nth;
-        const float *s = j->stage;
-        for (size_t v = v0; v < v1; v++) {
-            j->out_c[3 * v] = s[4 * v];
-            j->out_c[3 * v + 1] = s[4 * v + 1];
-            j->out_c[3 * v + 2] = s[4 * v + 2];
-            j->out_t[v] = s[4 * v + 3];
-        }
+        rv_put_run(&j->out_c[3 * v0], &j->out_t[v0], j->stage + 4 * v0, 4, (long)(v1 - v0));
     }
 }
 
