@@ -151,7 +151,8 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     /* columns are b - borg, borg the octant's first b inside the padded box (the eye may be 1e11
      * voxels away: everything stays relative) */
     const long borg = s1 > 0 ? (-1 - c->e0[1] > 0 ? -1 - c->e0[1] : 0) : (c->e0[1] - j->ny > 0 ? c->e0[1] - j->ny : 0);
-    for (int i = 0; i < cnt; i++) rv_crossing(j, c, n, (double)dy[i], (double)dz[i], &u0[i], &u1[i], &rv[i], &rp[i]);
+    double yd[RV_ROW], zd[RV_ROW];
+    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, u0, u1, rv, rp);
     long nfb = 0;
     for (int i = 0; i < cnt; i++) {
         double fa = floor(u0[i]), fb = floor(u1[i]);

@@ -39,9 +39,10 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
     const double s0 = c->s0, w0c = (double)c->dx - f0;
     const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
 
+    double yd[RV_ROW], zd[RV_ROW];
+    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, G.u0, G.u1, G.rv, G.rp);
     for (int i = 0; i < cnt; i++) {
-        double y = (double)dy[i], z = (double)dz[i];
-        rv_crossing(j, c, n, y, z, &G.u0[i], &G.u1[i], &G.rv[i], &G.rp[i]);
+        double y = yd[i], z = zd[i];
         G.s1[i] = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
         G.s2[i] = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
         G.w1[i] = y - f1;

@@ -103,31 +103,62 @@ static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float li
     }
 }
 
-/* Crossing point in the octant's coordinates, then relative to the voxel's own (|dx|, |dy|, |dz|):
- * the eye may be 1e11 voxels away, but the stencil is always within a few voxels. Also the voxel's
- * distance rv and the crossing point's rp. */
-static inline void rv_crossing(const rv_job *j, const rv_row_ctx *c, long n, double y, double z, double *u0r,
-                               double *u1r, double *rvp, double *rpp)
+/* Crossing points of a chunk of voxels of row dx on shell n, in the octant's coordinates, then
+ * relative to each voxel's own (|dx|, |dy|, |dz|): the eye may be 1e11 voxels away, but the stencil
+ * is always within a few voxels.  Also the voxels' distances rv and the crossing points' rp.  The
+ * ray's parameter lam = (n - 1 - sf) / (n - sf) at the shell before depends only on the octant signs,
+ * so the four sign pairs' values are computed once, rp = lam rv needs no division per voxel, and the
+ * rescale onto the octant's edge (u0 + u1 > n - 1, rare) runs only when a point needs it.  The
+ * offsets are converted to double first (yd, zd, also the caller's), as AVX2 has no vector
+ * conversion from 64-bit integers. */
+static inline __attribute__((always_inline)) void rv_crossings(const rv_job *j, const rv_row_ctx *c, long n,
+                                                               const long *dy, const long *dz, int cnt,
+                                                               double *yd, double *zd, double *u0r,
+                                                               double *u1r, double *rvr, double *rpr)
 {
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
     const double s0 = c->s0, w0c = (double)c->dx - f0, adx = (double)labs(c->dx);
     const double dm = (double)(n - 1), dn = (double)n;
-    double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : (f1 < 0.0 ? -1.0 : 1.0));
-    double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : (f2 < 0.0 ? -1.0 : 1.0));
-    double w1 = y - f1, w2 = z - f2;
-    double rv = rv_len_g(g, w0c, w1, w2);
-    double sf = s0 * f0 + s1 * f1 + s2 * f2;
-    double lam = (dm - sf) / (dn - sf);
-    double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
-    u0 = u0 > 0.0 ? u0 : 0.0;
-    u1 = u1 > 0.0 ? u1 : 0.0;
-    double su = u0 + u1;
-    double sc = su > dm ? dm / su : 1.0;
-    *u0r = u0 * sc - adx;
-    *u1r = u1 * sc - fabs(y);
-    *rvp = rv;
-    *rpp = rv - rv / (dn - sf);
+    const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
+    /* by the signs of (s1, s2); scalars, not a table, which the vectorizer would gather from */
+    const double sx = s0 * f0;
+    const double lpp = (dm - (sx + f1 + f2)) / (dn - (sx + f1 + f2));
+    const double lmp = (dm - (sx - f1 + f2)) / (dn - (sx - f1 + f2));
+    const double lpm = (dm - (sx + f1 - f2)) / (dn - (sx + f1 - f2));
+    const double lmm = (dm - (sx - f1 - f2)) / (dn - (sx - f1 - f2));
+    for (int i = 0; i < cnt; i++) {
+        yd[i] = (double)dy[i];
+        zd[i] = (double)dz[i];
+    }
+    double sumax = 0.0;
+    for (int i = 0; i < cnt; i++) {
+        double y = yd[i], z = zd[i];
+        double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
+        double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
+        double lam = s2 > 0.0 ? (s1 > 0.0 ? lpp : lmp) : (s1 > 0.0 ? lpm : lmm);
+        double w1 = y - f1, w2 = z - f2;
+        double rv = rv_len_g(g, w0c, w1, w2);
+        double u0 = s0 * (f0 + lam * w0c), u1 = s1 * (f1 + lam * w1);
+        u0 = u0 > 0.0 ? u0 : 0.0;
+        u1 = u1 > 0.0 ? u1 : 0.0;
+        sumax = u0 + u1 > sumax ? u0 + u1 : sumax;
+        u0r[i] = u0;
+        u1r[i] = u1;
+        rvr[i] = rv;
+        rpr[i] = lam * rv;
+    }
+    if (sumax > dm)
+        for (int i = 0; i < cnt; i++) {
+            double su = u0r[i] + u1r[i];
+            double sc = su > dm ? dm / su : 1.0;
+            u0r[i] *= sc;
+            u1r[i] *= sc;
+        }
+    for (int i = 0; i < cnt; i++) {
+        u0r[i] -= adx;
+        u1r[i] -= fabs(yd[i]);
+    }
 }
 
 /* Whether the row kernel can index this job's cells with 32-bit offsets. */

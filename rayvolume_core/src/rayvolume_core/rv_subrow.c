@@ -183,10 +183,13 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const double lam = (dm - sf) / (dn - sf), inv = 1.0 / (dn - sf);
     double v0r = 3.0 * s0 * (f0 + lam * x0);
     v0r = v0r > 0.0 ? v0r : 0.0;
+    /* (b converted first: AVX2 has no vector conversion from 64-bit integers) */
+    double bd[RV_ROW];
+    const double ma = (double)(M - a);
+    for (int i = 0; i < cnt; i++) bd[i] = (double)bs[i];
     for (int i = 0; i < cnt; i++) {
         /* (branch-free, no loop invariants in selects: this loop vectorizes) */
-        long b = bs[i], cc = M - a - b;
-        double U1 = (double)b, U2 = (double)cc;
+        double U1 = bd[i], U2 = ma - U1;
         double x1 = fs1 * U1 / 3.0 - f1, x2 = fs2 * U2 / 3.0 - f2;
         double r = rv_len_g(g, x0, x1, x2);
         double v1 = 3.0 * fs1 * (f1 + lam * x1);
