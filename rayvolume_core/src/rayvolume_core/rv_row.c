@@ -30,6 +30,42 @@ typedef struct {
     float wt1[RV_ROW], wt2[RV_ROW], dstep[RV_ROW], delta[3][RV_ROW];
 } rv_row_geo;
 
+/* The three stencils' values (sv[k]: C, t, medium) shifted by delta to the crossing point's
+ * distance through each point's own medium; points outside the box (valid 0) read as vacuum.
+ * thick: some |phi delta| >= 0.25, where the series alone would not do. */
+static inline __attribute__((always_inline)) void shift_stencils(float sv[3][8][RV_ROW], float valid[3][RV_ROW],
+                                                                float delta[3][RV_ROW], int cnt, int thick)
+{
+    for (int k = 0; k < 3; k++)
+        for (int i = 0; i < cnt; i++) {
+            /* selects, not products: a point outside the box read cell 0, which may not be filled yet */
+            int ok = valid[k][i] > 0.0f;
+            float t = ok ? sv[k][3][i] : 1.0f;
+            float phi = ok ? sv[k][4][i] : 0.0f, p0 = ok ? sv[k][5][i] : 0.0f;
+            float p1 = ok ? sv[k][6][i] : 0.0f, p2 = ok ? sv[k][7][i] : 0.0f;
+            float c0 = ok ? sv[k][0][i] : 0.0f, c1 = ok ? sv[k][1][i] : 0.0f, c2 = ok ? sv[k][2][i] : 0.0f;
+            float d = delta[k][i], x = phi * d;
+            float e, gg;
+            if (thick) {
+                rv_expm1_div(x, &e, &gg);
+            } else {
+                e = rv_expm1_series(x);
+                gg = 1.0f + x * e;
+            }
+            float k2 = t * d * e;
+            float ts = t * gg;
+            float a0 = c0 - k2 * p0, a1 = c1 - k2 * p1, a2 = c2 - k2 * p2;
+            sv[k][0][i] = a0 > 0.0f ? (a0 < FLT_MAX ? a0 : FLT_MAX) : 0.0f;
+            sv[k][1][i] = a1 > 0.0f ? (a1 < FLT_MAX ? a1 : FLT_MAX) : 0.0f;
+            sv[k][2][i] = a2 > 0.0f ? (a2 < FLT_MAX ? a2 : FLT_MAX) : 0.0f;
+            sv[k][3][i] = ts > 1.0f ? 1.0f : ts;
+            sv[k][4][i] = phi;
+            sv[k][5][i] = p0;
+            sv[k][6][i] = p1;
+            sv[k][7][i] = p2;
+        }
+}
+
 RV_CLONES
 static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
 {
@@ -125,62 +161,37 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
         const float *q = cf + G.own[i];
         for (int ch = 0; ch < 4; ch++) ov[ch][i] = q[4 + ch];
     }
-    /* stencil values shifted to the crossing point's distance */
+    /* stencil values shifted to the crossing point's distance; exp only where a chunk needs it */
+    int thick = 0;
     for (int k = 0; k < 3; k++)
-        for (int i = 0; i < cnt; i++) {
-            /* selects, not products: a point outside the box read cell 0, which may not be filled yet */
-            int ok = G.valid[k][i] > 0.0f;
-            float t = ok ? sv[k][3][i] : 1.0f;
-            float phi = ok ? sv[k][4][i] : 0.0f, p0 = ok ? sv[k][5][i] : 0.0f;
-            float p1 = ok ? sv[k][6][i] : 0.0f, p2 = ok ? sv[k][7][i] : 0.0f;
-            float c0 = ok ? sv[k][0][i] : 0.0f, c1 = ok ? sv[k][1][i] : 0.0f, c2 = ok ? sv[k][2][i] : 0.0f;
-            float d = G.delta[k][i];
-            float e, gg;
-            rv_expm1_div(phi * d, &e, &gg);
-            float k2 = t * d * e;
-            float ts = t * gg;
-            float a0 = c0 - k2 * p0, a1 = c1 - k2 * p1, a2 = c2 - k2 * p2;
-            sv[k][0][i] = a0 > 0.0f ? (a0 < FLT_MAX ? a0 : FLT_MAX) : 0.0f;
-            sv[k][1][i] = a1 > 0.0f ? (a1 < FLT_MAX ? a1 : FLT_MAX) : 0.0f;
-            sv[k][2][i] = a2 > 0.0f ? (a2 < FLT_MAX ? a2 : FLT_MAX) : 0.0f;
-            sv[k][3][i] = ts > 1.0f ? 1.0f : ts;
-            sv[k][4][i] = phi;
-            sv[k][5][i] = p0;
-            sv[k][6][i] = p1;
-            sv[k][7][i] = p2;
-        }
+        for (int i = 0; i < cnt; i++)
+            thick |= (G.valid[k][i] > 0.0f) & (fabsf(sv[k][4][i] * G.delta[k][i]) >= 0.25f);
+    if (thick) shift_stencils(sv, G.valid, G.delta, cnt, 1);
+    else shift_stencils(sv, G.valid, G.delta, cnt, 0);
     /* blend as v0 + w1 (v1 - v0) + w2 (v2 - v0): equal inputs give that value exactly; then the
      * step from the crossing point to the voxel through the trapezoid medium */
-    float res[4][RV_ROW];
+    float lin[8][RV_ROW], res[4][RV_ROW];
     for (int i = 0; i < cnt; i++) {
         float w1 = G.wt1[i], w2 = G.wt2[i], w0 = 1.0f - w1 - w2;
         w0 = w0 > 0.0f ? w0 : 0.0f;
-        float l[8];
-        for (int ch = 0; ch < 4; ch++) {
-            float v = sv[0][ch][i] + w1 * (sv[1][ch][i] - sv[0][ch][i]) + w2 * (sv[2][ch][i] - sv[0][ch][i]);
-            l[ch] = v > 0.0f ? v : 0.0f;
-        }
-        /* the medium as a sum of non-negative terms (a lerp from a dense point with a weight near 1 cancels, and loses the ratio of emission to extinction, C = S (1 - t), to rounding) */
-        for (int ch = 4; ch < 8; ch++) l[ch] = w0 * sv[0][ch][i] + w1 * sv[1][ch][i] + w2 * sv[2][ch][i];
-        float d = G.dstep[i];
-        float phi = 0.5f * (l[4] + ov[0][i]);
-        float y = phi * d;
-        float f = 1.0f - y * (0.5f - y * (1.0f / 6 - y * (1.0f / 24 - y * (1.0f / 120 - y * (1.0f / 720 -
-                  y * (1.0f / 5040))))));
-        float et_big = rv_exp_v(-y);
-        int small = y < 0.25f;
-        float phs = small ? 1.0f : phi;
-        float et = small ? 1.0f - y * f : et_big;
-        float gl = small ? d * f : (1.0f - et_big) / phs;
-        float tw = l[3] * gl;
-        float r0 = l[0] + tw * 0.5f * (l[5] + ov[1][i]);
-        float r1 = l[1] + tw * 0.5f * (l[6] + ov[2][i]);
-        float r2 = l[2] + tw * 0.5f * (l[7] + ov[3][i]);
-        res[0][i] = r0 < FLT_MAX ? r0 : FLT_MAX;
-        res[1][i] = r1 < FLT_MAX ? r1 : FLT_MAX;
-        res[2][i] = r2 < FLT_MAX ? r2 : FLT_MAX;
-        res[3][i] = l[3] * et;
+        /* (channels written out: loops over them keep the compiler from vectorizing over i) */
+#define RV_LERP(ch) sv[0][ch][i] + w1 * (sv[1][ch][i] - sv[0][ch][i]) + w2 * (sv[2][ch][i] - sv[0][ch][i])
+        float v0 = RV_LERP(0), v1 = RV_LERP(1), v2 = RV_LERP(2), v3 = RV_LERP(3);
+#undef RV_LERP
+        lin[0][i] = v0 > 0.0f ? v0 : 0.0f;
+        lin[1][i] = v1 > 0.0f ? v1 : 0.0f;
+        lin[2][i] = v2 > 0.0f ? v2 : 0.0f;
+        lin[3][i] = v3 > 0.0f ? v3 : 0.0f;
+        /* the medium as a sum of non-negative terms (a lerp from a dense point with a weight near 1
+         * cancels, and loses the ratio of emission to extinction, C = S (1 - t), to rounding) */
+#define RV_SUM(ch) w0 * sv[0][ch][i] + w1 * sv[1][ch][i] + w2 * sv[2][ch][i]
+        lin[4][i] = RV_SUM(4);
+        lin[5][i] = RV_SUM(5);
+        lin[6][i] = RV_SUM(6);
+        lin[7][i] = RV_SUM(7);
+#undef RV_SUM
     }
+    rv_step_rows(cnt, lin, ov, G.dstep, res);
     float *cw = (float *)j->cells;
     for (int i = 0; i < cnt; i++) {
         float *o = cw + G.own[i];

@@ -51,31 +51,29 @@ static inline float rv_clip_len(double a, double b, double cs, double ce)
     return hi > lo ? (float)(hi - lo) : 0.0f;
 }
 
+/* (e^x - 1) / x for |x| < 0.25, to float rounding. */
+static inline float rv_expm1_series(float x)
+{
+    return 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
+           x * (1.0f / 5040))))));
+}
+
 /* (e^x - 1) / x and e^x, accurate to float rounding for any x <= 80. */
 static inline void rv_expm1_div(float x, float *e, float *g)
 {
     float ge = rv_exp_v(x > 80.0f ? 80.0f : x);
     float xs = x == 0.0f ? 1.0f : x;
-    float es = 1.0f + x * (0.5f + x * (1.0f / 6 + x * (1.0f / 24 + x * (1.0f / 120 + x * (1.0f / 720 +
-               x * (1.0f / 5040))))));
+    float es = rv_expm1_series(x);
     int small = fabsf(x) < 0.25f;
     *e = small ? es : (ge - 1.0f) / xs;
     *g = small ? 1.0f + x * es : ge;
 }
 
-/* The step from the crossing point to the voxel through the trapezoid medium: lin holds the
- * interpolated (C, t) and medium at the crossing point (clamped >= 0), own the voxel's medium.
- * Thin chunks (every optical depth < 0.25, the common case) take the series alone. */
-static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float lin[8][RV_ROW],
-                                                              float own[4][RV_ROW], const float *dstep,
-                                                              float res[4][RV_ROW])
+/* rv_step_rows with the choice made: big, some optical depth y >= 0.25 (exp there). */
+static inline __attribute__((always_inline)) void rv_step_rows_as(int cnt, float lin[8][RV_ROW],
+                                                                 float own[4][RV_ROW], const float *dstep,
+                                                                 const float *y, int big, float res[4][RV_ROW])
 {
-    float y[RV_ROW];
-    int big = 0;
-    for (int i = 0; i < cnt; i++) {
-        y[i] = 0.5f * (lin[4][i] + own[0][i]) * dstep[i];
-        big |= y[i] >= 0.25f;
-    }
     for (int i = 0; i < cnt; i++) {
         float d = dstep[i], yi = y[i];
         float f = 1.0f - yi * (0.5f - yi * (1.0f / 6 - yi * (1.0f / 24 - yi * (1.0f / 120 - yi * (1.0f / 720 -
@@ -101,6 +99,24 @@ static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float li
         res[2][i] = r2 < FLT_MAX ? r2 : FLT_MAX;
         res[3][i] = lin[3][i] * et;
     }
+}
+
+/* The step from the crossing point to the voxel through the trapezoid medium: lin holds the
+ * interpolated (C, t) and medium at the crossing point (clamped >= 0), own the voxel's medium.
+ * Thin chunks (every optical depth < 0.25, the common case) take the series alone: two copies of
+ * the loop, as a test inside it keeps the compiler from vectorizing it. */
+static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float lin[8][RV_ROW],
+                                                              float own[4][RV_ROW], const float *dstep,
+                                                              float res[4][RV_ROW])
+{
+    float y[RV_ROW];
+    int big = 0;
+    for (int i = 0; i < cnt; i++) {
+        y[i] = 0.5f * (lin[4][i] + own[0][i]) * dstep[i];
+        big |= y[i] >= 0.25f;
+    }
+    if (big) rv_step_rows_as(cnt, lin, own, dstep, y, 1, res);
+    else rv_step_rows_as(cnt, lin, own, dstep, y, 0, res);
 }
 
 /* Crossing points of a chunk of voxels of row dx on shell n, in the octant's coordinates, then
