@@ -152,7 +152,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
      * voxels away: everything stays relative) */
     const long borg = s1 > 0 ? (-1 - c->e0[1] > 0 ? -1 - c->e0[1] : 0) : (c->e0[1] - j->ny > 0 ? c->e0[1] - j->ny : 0);
     double yd[RV_ROW], zd[RV_ROW];
-    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, u0, u1, rv, rp);
+    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, u0, u1, rv, rp, NULL, NULL);
     long nfb = 0;
     for (int i = 0; i < cnt; i++) {
         double fa = floor(u0[i]), fb = floor(u1[i]);

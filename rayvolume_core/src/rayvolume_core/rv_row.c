@@ -73,16 +73,12 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
     const double s0 = c->s0, w0c = (double)c->dx - f0;
-    const double sy0 = f1 < 0.0 ? -1.0 : 1.0, sz0 = f2 < 0.0 ? -1.0 : 1.0;
 
     double yd[RV_ROW], zd[RV_ROW];
-    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, G.u0, G.u1, G.rv, G.rp);
+    rv_crossings(j, c, n, dy, dz, cnt, yd, zd, G.u0, G.u1, G.rv, G.rp, G.s1, G.s2);
     for (int i = 0; i < cnt; i++) {
-        double y = yd[i], z = zd[i];
-        G.s1[i] = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
-        G.s2[i] = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
-        G.w1[i] = y - f1;
-        G.w2[i] = z - f2;
+        G.w1[i] = yd[i] - f1;
+        G.w2[i] = zd[i] - f2;
     }
     /* The triangle around the crossing point, branch-free (see triangle() in rv_persp.c): up
      * (A, B), (A+1, B), (A, B+1); down (A+1, B+1), (A+1, B), (A, B+1); on the octant's edge

@@ -126,11 +126,12 @@ static inline __attribute__((always_inline)) void rv_step_rows(int cnt, float li
  * so the four sign pairs' values are computed once, rp = lam rv needs no division per voxel, and the
  * rescale onto the octant's edge (u0 + u1 > n - 1, rare) runs only when a point needs it.  The
  * offsets are converted to double first (yd, zd, also the caller's), as AVX2 has no vector
- * conversion from 64-bit integers. */
+ * conversion from 64-bit integers.  The octant signs go to s1r, s2r where given (not NULL). */
 static inline __attribute__((always_inline)) void rv_crossings(const rv_job *j, const rv_row_ctx *c, long n,
                                                                const long *dy, const long *dz, int cnt,
                                                                double *yd, double *zd, double *u0r,
-                                                               double *u1r, double *rvr, double *rpr)
+                                                               double *u1r, double *rvr, double *rpr,
+                                                               double *s1r, double *s2r)
 {
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
@@ -152,6 +153,10 @@ static inline __attribute__((always_inline)) void rv_crossings(const rv_job *j, 
         double y = yd[i], z = zd[i];
         double s1 = y > 0 ? 1.0 : (y < 0 ? -1.0 : sy0);
         double s2 = z > 0 ? 1.0 : (z < 0 ? -1.0 : sz0);
+        if (s1r) {
+            s1r[i] = s1;
+            s2r[i] = s2;
+        }
         double lam = s2 > 0.0 ? (s1 > 0.0 ? lpp : lmp) : (s1 > 0.0 ? lpm : lmm);
         double w1 = y - f1, w2 = z - f2;
         double rv = rv_len_g(g, w0c, w1, w2);
