@@ -127,7 +127,8 @@ static const float *soa_row(const rv_subrow_ctx *c, long ap)
     const long u0 = s->used0[k], u1 = s->used1[k];
     for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
         float *pl = row + ch * cs, v = ch == 3 ? 1.0f : 0.0f;
-        for (long q = u0; q <= u1 && q < v0; q++) pl[q] = v;
+        const long e0 = u1 < v0 - 1 ? u1 : v0 - 1;
+        for (long q = u0; q <= e0; q++) pl[q] = v;
         for (long q = v1 + 1 > u0 ? v1 + 1 : u0; q <= u1; q++) pl[q] = v;
     }
     s->used0[k] = v0;
@@ -155,8 +156,40 @@ static const float *soa_row(const rv_subrow_ctx *c, long ap)
     return row;
 }
 
+/* The points' own medium om, trilinear at thirds of a voxel from the medium array cf (rv_job.med,
+ * 4 floats per voxel): corner k of point i is at cbase[i] + off[k], weighted fxk[k] times the
+ * point's y and z weights, 0 outside the padded box (ins 0: the corners read there are those
+ * of cbase 0, in bounds).  nc = 4 on a voxel plane, where the far corners weigh 0.  Summed in
+ * registers eight points at a time (cnt a multiple of 8), one base pointer per point. */
+RV_AI void own_medium(const float *cf, const int32_t *cbase, const float *wy, const float *wz, const float *ins,
+                      int cnt, const int32_t off[8], const float fxk[8], int nc, float om[4][RV_ROW])
+{
+    const rv_v8 one = {1, 1, 1, 1, 1, 1, 1, 1}, zero = {0};
+    for (int i = 0; i < cnt; i += 8) {
+        rv_v8 wyv, wzv, insv;
+        memcpy(&wyv, wy + i, sizeof wyv);
+        memcpy(&wzv, wz + i, sizeof wzv);
+        memcpy(&insv, ins + i, sizeof insv);
+        const rv_i8 in = insv > zero;
+        const float *bp[8];
+        for (int p = 0; p < 8; p++) bp[p] = cf + cbase[i + p];
+        rv_v8 acc[4] = {{0}, {0}, {0}, {0}};
+        for (int k = 0; k < nc; k++) {
+            const int dy = (k >> 1) & 1, dz = k & 1;
+            const float *src[8];
+            for (int p = 0; p < 8; p++) src[p] = bp[p] + off[k];
+            rv_v8 v[4];
+            rv_transpose4x8v(src, v);
+            rv_v8 w = fxk[k] * (dy ? one - wyv : wyv) * (dz ? one - wzv : wzv);
+            w = RV_SEL8(in, w, zero);
+            for (int ch = 0; ch < 4; ch++) acc[ch] += w * v[ch];
+        }
+        for (int ch = 0; ch < 4; ch++) memcpy(&om[ch][i], &acc[ch], sizeof acc[ch]);
+    }
+}
+
 RV_CLONES
-static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt, long *fb_b)
+static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long *fb_b)
 {
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
@@ -183,10 +216,11 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const double lam = (dm - sf) / (dn - sf), inv = 1.0 / (dn - sf);
     double v0r = 3.0 * s0 * (f0 + lam * x0);
     v0r = v0r > 0.0 ? v0r : 0.0;
-    /* (b converted first: AVX2 has no vector conversion from 64-bit integers) */
+    /* the chunk's points are b = b0 + i: b as b0 + i in double (exact), as AVX2 has no vector
+     * conversion from 64-bit integers */
     double bd[RV_ROW];
-    const double ma = (double)(M - a);
-    for (int i = 0; i < cnt; i++) bd[i] = (double)bs[i];
+    const double ma = (double)(M - a), b0d = (double)b0;
+    for (int i = 0; i < cnt; i++) bd[i] = b0d + (double)i;
     for (int i = 0; i < cnt; i++) {
         /* (branch-free, no loop invariants in selects: this loop vectorizes) */
         double U1 = bd[i], U2 = ma - U1;
@@ -209,15 +243,15 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         A[i] = (int32_t)(ar < -1024.0 ? -1024.0 : (ar > 1024.0 ? 1024.0 : ar));
         B[i] = (int32_t)(br < -1024.0 ? -1024.0 : (br > 1024.0 ? 1024.0 : br));
     }
-    for (int i = 0; i < cnt; i++) c->cur_rad[bs[i] - lo1] = (float)(rv[i] - rad0);
+    float *cur_rad = c->cur_rad + (b0 - lo1);
+    for (int i = 0; i < cnt; i++) cur_rad[i] = (float)(rv[i] - rad0);
     long nfb = 0;
     int32_t fbf[RV_ROW], nocub[RV_ROW], anyfb = 0;
     const int zy = ey1 != fs1, zz = ey2 != fs2;
     for (int i = 0; i < cnt; i++) {
-        long b = bs[i], cc = M - a - b;
         /* to the general path: a zero coordinate on another side than the face's, or the
          * triangle's single-point edge */
-        int other = other0 | ((b == 0) & zy) | ((cc == 0) & zz);
+        int other = other0 | ((bd[i] == 0.0) & zy) | ((ma - bd[i] == 0.0) & zz);
         int edge = fA[i] + fB[i] >= Mp;
         fbf[i] = other | edge;
         anyfb |= fbf[i];
@@ -231,22 +265,26 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
      * kept; a point whose rows would not fit the cache beside the others' goes to the general path
      * (none does: A varies by one or two along a row). */
     const int ia_min = cubic ? 0 : 1, ia_max = cubic ? 3 : 2;
-    long Rlo = LONG_MAX, Rhi = LONG_MIN;
-    for (int i = 0; i < cnt; i++)
-        if (!fbf[i]) Rlo = a + A[i] - 1 < Rlo ? a + A[i] - 1 : Rlo;
-    if (Rlo == LONG_MAX) Rlo = a - 1;
+    /* (in A, relative to the row, with selects: these loops vectorize) */
+    int32_t amin = INT32_MAX, amax = INT32_MIN;
     for (int i = 0; i < cnt; i++) {
-        long r = a + A[i] - 1;
-        if (!fbf[i] && r - Rlo > RV_SOA_SLOTS - 1 - ia_max) {
-            fbf[i] = 1;
-            anyfb = 1;
-        }
-        if (!fbf[i]) Rhi = r > Rhi ? r : Rhi;
+        int32_t v = fbf[i] ? INT32_MAX : A[i];
+        amin = v < amin ? v : amin;
     }
+    if (amin == INT32_MAX) amin = 0;
+    for (int i = 0; i < cnt; i++) {
+        int32_t far = !fbf[i] & (A[i] - amin > RV_SOA_SLOTS - 1 - ia_max);
+        fbf[i] |= far;
+        anyfb |= far;
+        int32_t v = fbf[i] ? INT32_MIN : A[i];
+        amax = v > amax ? v : amax;
+    }
+    const long Rlo = a + amin - 1;
+    long Rhi = amax == INT32_MIN ? Rlo : a + amax - 1;
     if (Rhi < Rlo) Rhi = Rlo;
     if (anyfb)
         for (int i = 0; i < cnt; i++)
-            if (fbf[i]) fb_b[nfb++] = bs[i];
+            if (fbf[i]) fb_b[nfb++] = b0 + i;
     for (int i = 0; i < cnt; i++) {
         float al = (float)u0[i], be = (float)u1[i];
         float fd = al + be > 1.0f ? 1.0f : 0.0f;
@@ -277,12 +315,11 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const int32_t pyz = py * pz;
     int32_t cbase[RV_ROW];
     float wy[RV_ROW], wz[RV_ROW], ins[RV_ROW];
-    const int32_t y3a = (int32_t)(3 * c->e0[1] + c->fs[1] * bs[0]);
-    const int32_t z3a = (int32_t)(3 * c->e0[2] + c->fs[2] * (M - a - bs[0]));
+    const int32_t y3a = (int32_t)(3 * c->e0[1] + c->fs[1] * b0);
+    const int32_t z3a = (int32_t)(3 * c->e0[2] + c->fs[2] * (M - a - b0));
     for (int i = 0; i < cnt; i++) {
         /* consecutive b: y3 steps by fs[1], z3 by -fs[2] */
-        int32_t st = (int32_t)(bs[i] - bs[0]);
-        int32_t y3 = y3a + c->fs[1] * st, z3 = z3a - c->fs[2] * st;
+        int32_t y3 = y3a + c->fs[1] * i, z3 = z3a - c->fs[2] * i;
         int32_t qy = (int32_t)floorf((float)y3 * 0.33333334f), qz = (int32_t)floorf((float)z3 * 0.33333334f);
         int32_t ry = y3 - 3 * qy, rz = z3 - 3 * qz;
         wy[i] = ry == 0 ? 1.0f : (ry == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
@@ -291,43 +328,23 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
         ins[i] = in ? 1.0f : 0.0f;
         cbase[i] = in ? (((qx + 1) * py + (qy + 1)) * pz + (qz + 1)) * 4 : 0;
     }
-    int32_t cidx[8][RV_ROW];
-    float cw[8][RV_ROW];
+    /* the last group of eight filled up with points outside (weight 0), their results dropped */
+    const int cnt8 = (cnt + 7) & ~7;
+    for (int i = cnt; i < cnt8; i++) {
+        wy[i] = wz[i] = ins[i] = 0.0f;
+        cbase[i] = 0;
+    }
     /* on a voxel plane (x3 a multiple of 3) the far corners have weight 0: four corners do */
-    const int ncorner = rx == 0 ? 4 : 8;
-    for (int k = 0; k < ncorner; k++) {
+    int32_t off[8];
+    float fxk[8];
+    for (int k = 0; k < 8; k++) {
         int dx = k >> 2, dy = (k >> 1) & 1, dz = k & 1;
-        int32_t off = (dx * pyz + dy * pz + dz) * 4;
-        float fx = dx ? 1.0f - wx : wx;
-        for (int i = 0; i < cnt; i++) {
-            float w = fx * (dy ? 1.0f - wy[i] : wy[i]) * (dz ? 1.0f - wz[i] : wz[i]);
-            cw[k][i] = ins[i] > 0.0f ? w : 0.0f;
-            cidx[k][i] = ins[i] > 0.0f ? cbase[i] + off : 0;
-        }
+        off[k] = (dx * pyz + dy * pz + dz) * 4;
+        fxk[k] = dx ? 1.0f - wx : wx;
     }
     float om[4][RV_ROW];
-    memset(om, 0, sizeof om);
-    {
-        /* the medium alone, 4 floats per voxel (rv_job.med), summed in registers eight points
-         * at a time */
-        const float *cf = j->med;
-        int i = 0;
-        for (; i + 8 <= cnt; i += 8) {
-            rv_v8 acc[4] = {{0}, {0}, {0}, {0}};
-            for (int k = 0; k < ncorner; k++) {
-                const float *src[8];
-                for (int p = 0; p < 8; p++) src[p] = cf + cidx[k][i + p];
-                rv_v8 v[4], w;
-                rv_transpose4x8v(src, v);
-                memcpy(&w, &cw[k][i], sizeof w);
-                for (int ch = 0; ch < 4; ch++) acc[ch] += w * v[ch];
-            }
-            for (int ch = 0; ch < 4; ch++) memcpy(&om[ch][i], &acc[ch], sizeof acc[ch]);
-        }
-        for (; i < cnt; i++)
-            for (int k = 0; k < ncorner; k++)
-                for (int ch = 0; ch < 4; ch++) om[ch][i] += cw[k][i] * cf[cidx[k][i] + ch];
-    }
+    if (rx == 0) own_medium(j->med, cbase, wy, wz, ins, cnt8, off, fxk, 4, om);
+    else own_medium(j->med, cbase, wy, wz, ins, cnt8, off, fxk, 8, om);
 
     /* the stencil: block (ia, ib) of point i is row rows[rr[i] + ia], column cb[i] + ib (points
      * handed back read anywhere in bounds) */
@@ -340,14 +357,16 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     const int32_t cbmax = (int32_t)(cs - RV_SOA_PAD - 11);
     /* (a point handed back takes its neighbour's row, so as not to break up its group) */
     int32_t rlast = 0;
+    const int32_t col0 = (int32_t)(b0 - lo1) - 1;
     for (int i = 0; i < cnt; i++) {
-        int32_t col = (int32_t)(bs[i] - lo1) + B[i] - 1;
-        rlast = fbf[i] ? rlast : (int32_t)(a + A[i] - 1 - Rlo);
-        rr[i] = rlast;
+        int32_t col = col0 + i + B[i];
         cb[i] = col < -RV_SOA_PAD ? -RV_SOA_PAD : (col > cbmax ? cbmax : col);
     }
+    for (int i = 0; i < cnt; i++) {
+        rlast = fbf[i] ? rlast : (int32_t)(a + A[i] - 1 - Rlo);
+        rr[i] = rlast;
+    }
     /* the last group filled up with the columns after the last point (within the plane) */
-    const int cnt8 = (cnt + 7) & ~7;
     for (int i = cnt; i < cnt8; i++) {
         rr[i] = rr[cnt - 1];
         cb[i] = cb[cnt - 1] + (i - cnt + 1);
@@ -401,17 +420,18 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
     /* the step from the crossing point to the point through the trapezoid medium */
     float res[4][RV_ROW];
     rv_step_rows(cnt, lin, om, dstep, res);
+    rv_cell *cur = c->cur + (b0 - lo1);
     int i = 0;
     for (; i + 8 <= cnt; i += 8) {
         /* channel rows into eight cells: the same transpose, the other way */
         const float *src[8] = {&res[0][i], &res[1][i], &res[2][i], &res[3][i], &om[0][i], &om[1][i], &om[2][i],
                                &om[3][i]};
         float *dst[8];
-        for (int p = 0; p < 8; p++) dst[p] = (float *)&c->cur[bs[i + p] - c->lo[1]];
+        for (int p = 0; p < 8; p++) dst[p] = (float *)&cur[i + p];
         rv_transpose8(src, dst);
     }
     for (; i < cnt; i++) {
-        rv_cell *o = &c->cur[bs[i] - c->lo[1]];
+        rv_cell *o = &cur[i];
         o->c[0] = res[0][i];
         o->c[1] = res[1][i];
         o->c[2] = res[2][i];
@@ -426,17 +446,16 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, const long *bs, int cnt
 
 long rv_subrow_run(rv_job *j, const rv_subrow_ctx *c, long b0, long b1, long *fb_b)
 {
-    long bs[RV_ROW], nfb = 0;
+    long nfb = 0;
     const long M = 3 * c->m, a = c->a;
-    for (long b = b0; b <= b1;) {
-        int cnt = 0;
-        for (; b <= b1 && cnt < RV_ROW; b++) bs[cnt++] = b;
-        nfb += sub_chunk(j, c, bs, cnt, fb_b + nfb);
+    for (long bc = b0; bc <= b1; bc += RV_ROW) {
+        int cnt = (int)(b1 - bc + 1 < RV_ROW ? b1 - bc + 1 : RV_ROW);
+        nfb += sub_chunk(j, c, bc, cnt, fb_b + nfb);
         /* voxels: written once, from the octant that owns them (+ on zero axes); in a row with a
          * a multiple of 3, every third b is one, and then so is c = 3 m - a - b */
         if (a % 3 || (a == 0 && c->fs[0] < 0)) continue;
-        for (int i = (int)(((-bs[0]) % 3 + 3) % 3); i < cnt; i += 3) {
-            long bb = bs[i], cc = M - a - bb;
+        for (int i = (int)(((-bc) % 3 + 3) % 3); i < cnt; i += 3) {
+            long bb = bc + i, cc = M - a - bb;
             if ((bb == 0 && c->fs[1] < 0) || (cc == 0 && c->fs[2] < 0)) continue;
             long x = c->e0[0] + c->fs[0] * a / 3, y = c->e0[1] + c->fs[1] * bb / 3, z = c->e0[2] + c->fs[2] * cc / 3;
             if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) continue;
