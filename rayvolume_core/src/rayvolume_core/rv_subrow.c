@@ -266,21 +266,27 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
      * (none does: A varies by one or two along a row). */
     const int ia_min = cubic ? 0 : 1, ia_max = cubic ? 3 : 2;
     /* (in A, relative to the row, with selects: these loops vectorize) */
-    int32_t amin = INT32_MAX, amax = INT32_MIN;
+    /* (|A| <= 1024: 4096 stands for none) */
+    int32_t amin = 4096, amax = -4096;
     for (int i = 0; i < cnt; i++) {
-        int32_t v = fbf[i] ? INT32_MAX : A[i];
+        int32_t v = fbf[i] ? 4096 : A[i];
         amin = v < amin ? v : amin;
     }
-    if (amin == INT32_MAX) amin = 0;
+    if (amin == 4096) amin = 0;
+    const int32_t span = RV_SOA_SLOTS - 1 - ia_max;
+    int32_t farany = 0;
     for (int i = 0; i < cnt; i++) {
-        int32_t far = !fbf[i] & (A[i] - amin > RV_SOA_SLOTS - 1 - ia_max);
+        int32_t far = (fbf[i] == 0) & (A[i] - amin > span);
+        farany |= far;
         fbf[i] |= far;
-        anyfb |= far;
-        int32_t v = fbf[i] ? INT32_MIN : A[i];
+    }
+    anyfb |= farany;
+    for (int i = 0; i < cnt; i++) {
+        int32_t v = fbf[i] ? -4096 : A[i];
         amax = v > amax ? v : amax;
     }
     const long Rlo = a + amin - 1;
-    long Rhi = amax == INT32_MIN ? Rlo : a + amax - 1;
+    long Rhi = amax == -4096 ? Rlo : a + amax - 1;
     if (Rhi < Rlo) Rhi = Rlo;
     if (anyfb)
         for (int i = 0; i < cnt; i++)
