@@ -204,6 +204,48 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     double fA[RV_ROW], fB[RV_ROW];
     const long lo1 = c->lo[1];
     const double rad0 = j->rad0;
+    /* The points' own medium: trilinear at thirds of a voxel, zero outside the padded box.  Its
+     * corners are known from b alone and come from far away in memory (every shell passes over
+     * the whole medium): located first and asked for, so that the geometry below overlaps the
+     * fetches. */
+    const int32_t py = j->py, pz = j->pz;
+    const int32_t nx3 = 3 * j->nx, ny3 = 3 * j->ny, nz3 = 3 * j->nz;
+    const int32_t xa = (int32_t)(3 * c->e0[0] + c->fs[0] * a);
+    /* floor(x3 / 3) as floorf(x3 * 0.33333334f): the factor is rounded up, so multiples of 3
+     * stay exact (|x3| < 2^22) */
+    int32_t qx = (int32_t)floorf((float)xa * 0.33333334f);
+    int32_t rx = xa - 3 * qx;
+    const float wx = rx == 0 ? 1.0f : (rx == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
+    const int insx = xa > -3 && xa < nx3;
+    const int32_t pyz = py * pz;
+    int32_t cbase[RV_ROW];
+    float wy[RV_ROW], wz[RV_ROW], ins[RV_ROW];
+    const int32_t y3a = (int32_t)(3 * c->e0[1] + c->fs[1] * b0);
+    const int32_t z3a = (int32_t)(3 * c->e0[2] + c->fs[2] * (M - a - b0));
+    for (int i = 0; i < cnt; i++) {
+        /* consecutive b: y3 steps by fs[1], z3 by -fs[2] */
+        int32_t y3 = y3a + c->fs[1] * i, z3 = z3a - c->fs[2] * i;
+        int32_t qy = (int32_t)floorf((float)y3 * 0.33333334f), qz = (int32_t)floorf((float)z3 * 0.33333334f);
+        int32_t ry = y3 - 3 * qy, rz = z3 - 3 * qz;
+        wy[i] = ry == 0 ? 1.0f : (ry == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
+        wz[i] = rz == 0 ? 1.0f : (rz == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
+        int in = insx & (y3 > -3) & (y3 < ny3) & (z3 > -3) & (z3 < nz3);
+        ins[i] = in ? 1.0f : 0.0f;
+        cbase[i] = in ? (((qx + 1) * py + (qy + 1)) * pz + (qz + 1)) * 4 : 0;
+    }
+    /* the last group of eight filled up with points outside (weight 0), their results dropped */
+    const int cnt8 = (cnt + 7) & ~7;
+    for (int i = cnt; i < cnt8; i++) {
+        wy[i] = wz[i] = ins[i] = 0.0f;
+        cbase[i] = 0;
+    }
+    for (int i = 0; i < cnt; i++) {
+        const float *p = j->med + cbase[i];
+        __builtin_prefetch(p, 0, 3);
+        __builtin_prefetch(p + 4 * pz, 0, 3);
+        __builtin_prefetch(p + 4 * pyz, 0, 3);
+        __builtin_prefetch(p + 4 * (pyz + pz), 0, 3);
+    }
     /* a zero coordinate takes the eye's side; another side than the face's: general path */
     const double x0 = fs0 * (double)a / 3.0 - f0;
     const double s0 = a != 0 ? fs0 : (f0 < 0.0 ? -1.0 : 1.0);
@@ -308,38 +350,6 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
             cubic_weights_at((float)u1[i], wb4, i);
         }
 
-    /* the point's own medium: trilinear at thirds of a voxel, zero outside the padded box */
-    const int32_t py = j->py, pz = j->pz;
-    const int32_t nx3 = 3 * j->nx, ny3 = 3 * j->ny, nz3 = 3 * j->nz;
-    const int32_t xa = (int32_t)(3 * c->e0[0] + c->fs[0] * a);
-    /* floor(x3 / 3) as floorf(x3 * 0.33333334f): the factor is rounded up, so multiples of 3
-     * stay exact (|x3| < 2^22) */
-    int32_t qx = (int32_t)floorf((float)xa * 0.33333334f);
-    int32_t rx = xa - 3 * qx;
-    const float wx = rx == 0 ? 1.0f : (rx == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
-    const int insx = xa > -3 && xa < nx3;
-    const int32_t pyz = py * pz;
-    int32_t cbase[RV_ROW];
-    float wy[RV_ROW], wz[RV_ROW], ins[RV_ROW];
-    const int32_t y3a = (int32_t)(3 * c->e0[1] + c->fs[1] * b0);
-    const int32_t z3a = (int32_t)(3 * c->e0[2] + c->fs[2] * (M - a - b0));
-    for (int i = 0; i < cnt; i++) {
-        /* consecutive b: y3 steps by fs[1], z3 by -fs[2] */
-        int32_t y3 = y3a + c->fs[1] * i, z3 = z3a - c->fs[2] * i;
-        int32_t qy = (int32_t)floorf((float)y3 * 0.33333334f), qz = (int32_t)floorf((float)z3 * 0.33333334f);
-        int32_t ry = y3 - 3 * qy, rz = z3 - 3 * qz;
-        wy[i] = ry == 0 ? 1.0f : (ry == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
-        wz[i] = rz == 0 ? 1.0f : (rz == 1 ? 2.0f / 3.0f : 1.0f / 3.0f);
-        int in = insx & (y3 > -3) & (y3 < ny3) & (z3 > -3) & (z3 < nz3);
-        ins[i] = in ? 1.0f : 0.0f;
-        cbase[i] = in ? (((qx + 1) * py + (qy + 1)) * pz + (qz + 1)) * 4 : 0;
-    }
-    /* the last group of eight filled up with points outside (weight 0), their results dropped */
-    const int cnt8 = (cnt + 7) & ~7;
-    for (int i = cnt; i < cnt8; i++) {
-        wy[i] = wz[i] = ins[i] = 0.0f;
-        cbase[i] = 0;
-    }
     /* on a voxel plane (x3 a multiple of 3) the far corners have weight 0: four corners do */
     int32_t off[8];
     float fxk[8];
