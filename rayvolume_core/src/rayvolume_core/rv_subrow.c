@@ -307,8 +307,8 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
      * kept; a point whose rows would not fit the cache beside the others' goes to the general path
      * (none does: A varies by one or two along a row). */
     const int ia_min = cubic ? 0 : 1, ia_max = cubic ? 3 : 2;
-    /* (in A, relative to the row, with selects: these loops vectorize) */
-    /* (|A| <= 1024: 4096 stands for none) */
+    /* (in A, relative to the row, with selects, so that these loops vectorize; |A| <= 1024, so
+     * +-4096 stands for none) */
     int32_t amin = 4096, amax = -4096;
     for (int i = 0; i < cnt; i++) {
         int32_t v = fbf[i] ? 4096 : A[i];
