@@ -154,10 +154,13 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     double yd[RV_ROW], zd[RV_ROW];
     rv_crossings(j, c, n, dy, dz, cnt, yd, zd, u0, u1, rv, rp, NULL, NULL);
     long nfb = 0;
+    /* (in double and float alone, the loop-invariant choices outside: this loop vectorizes) */
+    const double adxd = (double)adx, Nd = (double)N, rad0 = j->rad0;
     for (int i = 0; i < cnt; i++) {
         double fa = floor(u0[i]), fb = floor(u1[i]);
-        /* the crossing's lattice cell in the octant's coordinates (u0, u1 are relative to |dx|, |dy|) */
-        long Aa = adx + (long)fa, Ba = labs(dy[i]) + (long)fb;
+        /* the crossing's lattice cell in the octant's coordinates (u0, u1 are relative to |dx|,
+         * |dy|; integers, exact in double) */
+        double Aa = adxd + fa, Ba = fabs(yd[i]) + fb;
         A[i] = (int32_t)fa;
         B[i] = (int32_t)fb;
         float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
@@ -167,17 +170,22 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         dnf[i] = fd;
         wt1[i] = al + fd * (1.0f - be - al);
         wt2[i] = be + fd * (1.0f - al - be);
-        int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
-        own[i] = ((xo * py + y) * pz + z) * 8;
-        dstep[i] = j->clipped ? rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end) : (float)(rv[i] - rp[i]);
-        j->rad[own[i] / 8] = (float)(rv[i] - j->rad0);
-        rpo[i] = (float)(rp[i] - j->rad0);
+        rpo[i] = (float)(rp[i] - rad0);
         /* a block point with two negative coordinates, or whose unfolding leaves the lattice: no
          * cubic (the pair sums of the block's coordinates; the third is N - a - b) */
-        nocub[i] = (Aa + Ba - 2 < 0) | (Ba + 2 > N) | (Aa + 2 > N);
+        nocub[i] = (Aa + Ba - 2.0 < 0.0) | (Ba + 2.0 > Nd) | (Aa + 2.0 > Nd);
         /* on the octant's edge the linear stencil is a single point: computed anyway (only the own
          * cell's C and t are written) and redone by the caller's general path */
-        fbf[i] = Aa + Ba >= N;
+        fbf[i] = Aa + Ba >= Nd;
+    }
+    if (!j->clipped)
+        for (int i = 0; i < cnt; i++) dstep[i] = (float)(rv[i] - rp[i]);
+    else
+        for (int i = 0; i < cnt; i++) dstep[i] = rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end);
+    for (int i = 0; i < cnt; i++) {
+        int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
+        own[i] = ((xo * py + y) * pz + z) * 8;
+        j->rad[own[i] / 8] = (float)(rv[i] - rad0);
     }
     /* the points' own cells are read (medium) and written at the end: ask for them now */
     for (int i = 0; i < cnt; i++) __builtin_prefetch((const float *)j->cells + own[i], 1, 3);
