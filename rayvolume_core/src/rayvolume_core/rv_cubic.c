@@ -178,10 +178,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
          * cell's C and t are written) and redone by the caller's general path */
         fbf[i] = Aa + Ba >= Nd;
     }
-    if (!j->clipped)
-        for (int i = 0; i < cnt; i++) dstep[i] = (float)(rv[i] - rp[i]);
-    else
-        for (int i = 0; i < cnt; i++) dstep[i] = rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end);
+    rv_step_lengths(j, cnt, rp, rv, dstep);
     for (int i = 0; i < cnt; i++) {
         int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
         own[i] = ((xo * py + y) * pz + z) * 8;

@@ -109,9 +109,8 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
         G.own[i] = ((xo * py + y) * pz + z) * 8;
         G.py_[i] = y;
         G.pz_[i] = z;
-        G.dstep[i] = j->clipped ? rv_clip_len(G.rp[i], G.rv[i], j->clip_start, j->clip_end)
-                                : (float)(G.rv[i] - G.rp[i]);
     }
+    rv_step_lengths(j, cnt, G.rp, G.rv, G.dstep);
     /* the voxels' own cells are read (medium) and written at the end: ask for them now (4%) */
     for (int i = 0; i < cnt; i++) __builtin_prefetch((const float *)j->cells + G.own[i], 1, 3);
     for (int k = 0; k < 3; k++)

@@ -51,6 +51,17 @@ static inline float rv_clip_len(double a, double b, double cs, double ce)
     return hi > lo ? (float)(hi - lo) : 0.0f;
 }
 
+/* The steps' world lengths, from the crossing points (rp) to the points (rv), clipped where the
+ * view is; the choice outside the loops, which then vectorize. */
+static inline __attribute__((always_inline)) void rv_step_lengths(const rv_job *j, int cnt, const double *rp,
+                                                                 const double *rv, float *dstep)
+{
+    if (!j->clipped)
+        for (int i = 0; i < cnt; i++) dstep[i] = (float)(rv[i] - rp[i]);
+    else
+        for (int i = 0; i < cnt; i++) dstep[i] = rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end);
+}
+
 /* (e^x - 1) / x for |x| < 0.25, to float rounding. */
 static inline float rv_expm1_series(float x)
 {

@@ -340,10 +340,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
         wt1[i] = al + fd * (1.0f - be - al);
         wt2[i] = be + fd * (1.0f - al - be);
     }
-    if (!j->clipped)
-        for (int i = 0; i < cnt; i++) dstep[i] = (float)(rv[i] - rp[i]);
-    else
-        for (int i = 0; i < cnt; i++) dstep[i] = rv_clip_len(rp[i], rv[i], j->clip_start, j->clip_end);
+    rv_step_lengths(j, cnt, rp, rv, dstep);
     if (cubic)
         for (int i = 0; i < cnt; i++) {
             cubic_weights_at((float)u0[i], wa, i);
