@@ -87,8 +87,7 @@ static inline __attribute__((always_inline)) void rv_step_rows_as(int cnt, float
 {
     for (int i = 0; i < cnt; i++) {
         float d = dstep[i], yi = y[i];
-        float f = 1.0f - yi * (0.5f - yi * (1.0f / 6 - yi * (1.0f / 24 - yi * (1.0f / 120 - yi * (1.0f / 720 -
-                  yi * (1.0f / 5040))))));
+        float f = rv_expm1_series(-yi);      /* (1 - e^-y) / y */
         float et, gl;
         if (big) {
             float phi = 0.5f * (lin[4][i] + own[0][i]);
