@@ -20,7 +20,7 @@ typedef struct {
     float dstep[RV_BATCH];   /* world length of the step, clipped */
     const rv_cell *q[RV_MAXQ][RV_BATCH];   /* stencil cells, NULL outside the padded box */
     const float *qr[RV_MAXQ][RV_BATCH];    /* their distance from the eye, minus rad0 */
-    float w[RV_MAXQ][RV_BATCH];  /* 0..2: barycentric (w0 unused), 3..18: Catmull-Rom */
+    float w[RV_MAXQ][RV_BATCH];  /* 0..2: barycentric (w0 unused), 3..18: the cubic block */
     unsigned char cubic[RV_BATCH];
 } rv_batch;
 

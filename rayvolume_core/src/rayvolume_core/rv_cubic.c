@@ -1,5 +1,5 @@
-/* Cubic shell update of the voxel lattice in shell order, a row at a time: the 4x4 Catmull-Rom
- * block of the shell lattice around the crossing point, eight voxels of an octant's run of a row
+/* Cubic shell update of the voxel lattice in shell order, a row at a time: the cubic block
+ * (rv_cubic_block_weights: twelve points of a 4x4 block) of the shell lattice around the crossing point, eight voxels of an octant's run of a row
  * at a time (stencil_group in rv_group.h), from the previous shell's rows of that octant gathered
  * once into channel planes (lattice_row), the points across the octant's edges unfolded into
  * them; only the voxels whose crossing is on the octant's edge (single-point stencil) go to the
@@ -146,7 +146,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     const int32_t xo = (int32_t)(c->e0[0] + c->dx) + 1;
     double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
     int32_t A[RV_ROW], B[RV_ROW], own[RV_ROW], nocub[RV_ROW], fbf[RV_ROW];   /* A, B: relative to |dx|, |dy| */
-    float wa[4][RV_ROW], wb[4][RV_ROW], dstep[RV_ROW], rpo[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW];
+    float w16[16][RV_ROW], dstep[RV_ROW], rpo[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW];
     const long N = n - 1, adx = labs(c->dx);
     /* columns are b - borg, borg the octant's first b inside the padded box (the eye may be 1e11
      * voxels away: everything stays relative) */
@@ -164,8 +164,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         A[i] = (int32_t)fa;
         B[i] = (int32_t)fb;
         float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
-        cubic_weights_at(al, wa, i);
-        cubic_weights_at(be, wb, i);
+        cubic_weights_at(al, be, w16, i);
         float fd = al + be > 1.0f ? 1.0f : 0.0f;
         dnf[i] = fd;
         wt1[i] = al + fd * (1.0f - be - al);
@@ -251,7 +250,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     for (int i = cnt; i < cnt8; i++) {
         rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
         nocub[i] = 0;
-        for (int k = 0; k < 4; k++) wa[k][i] = wb[k][i] = 0.0f;
+        for (int k = 0; k < 16; k++) w16[k][i] = 0.0f;
     }
     const float corr = j->correct ? 1.0f : 0.0f;
     /* a clipped view shifts by clipped lengths (in world distance, as rv_batch.c does) */
@@ -259,7 +258,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     if (j->clipped) {
         const double cs_ = j->clip_start, ce = j->clip_end;
         for (int k = 0; k < 16; k++)
-            for (int i = 0; i < cnt8; i++) {
+            for (int i = 0; i < cnt8 && !rv_cubic_corner(k >> 2, k & 3); i++) {
                 double rq = (double)rows[rr[i] + (k >> 2)][8 * cs + cb[i] + (k & 3)] + j->rad0;
                 float d = rq >= rp[i < cnt ? i : 0] ? rv_clip_len(rp[i < cnt ? i : 0], rq, cs_, ce)
                                                     : -rv_clip_len(rq, rp[i < cnt ? i : 0], cs_, ce);
@@ -270,7 +269,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     float lin[8][RV_ROW];
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3], redo;
-#define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, EX, dnf, wt1, wt2, wa, wb, rpo, corr, dc, nocub, lin)
+#define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, EX, dnf, wt1, wt2, w16, rpo, corr, dc, nocub, lin)
         if (kind == 1) redo = RV_GROUP(1, 0);
         else if (kind == 2) redo = RV_GROUP(2, 0);
         else redo = RV_GROUP(0, 0);

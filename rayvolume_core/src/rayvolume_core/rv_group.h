@@ -49,15 +49,24 @@ static inline void group_kinds(const int32_t *rr, const int32_t *cb, int cnt8, u
     }
 }
 
-/* Catmull-Rom weights of fraction f into w[0..3][i] (rv_cubic_weights, written out so that the
- * callers' loops over i vectorize). */
-RV_AI void cubic_weights_at(float f, float w[4][RV_ROW], int i)
+/* The cubic block's weights for fractions fa, fb into w[4 ia + ib][i], the corners left out
+ * (rv_cubic_block_weights, written out so that the callers' loops over i vectorize). */
+RV_AI void cubic_weights_at(float fa, float fb, float w[16][RV_ROW], int i)
 {
-    float f2 = f * f, f3 = f2 * f;
-    w[0][i] = 0.5f * (-f3 + 2.0f * f2 - f);
-    w[1][i] = 0.5f * (3.0f * f3 - 5.0f * f2 + 2.0f);
-    w[2][i] = 0.5f * (-3.0f * f3 + 4.0f * f2 + f);
-    w[3][i] = 0.5f * (f3 - f2);
+    float ca[4], cb[4];
+    float a2 = fa * fa, a3 = a2 * fa, b2 = fb * fb, b3 = b2 * fb;
+    ca[0] = 0.5f * (-a3 + 2.0f * a2 - fa);
+    ca[1] = 0.5f * (3.0f * a3 - 5.0f * a2 + 2.0f);
+    ca[2] = 0.5f * (-3.0f * a3 + 4.0f * a2 + fa);
+    ca[3] = 0.5f * (a3 - a2);
+    cb[0] = 0.5f * (-b3 + 2.0f * b2 - fb);
+    cb[1] = 0.5f * (3.0f * b3 - 5.0f * b2 + 2.0f);
+    cb[2] = 0.5f * (-3.0f * b3 + 4.0f * b2 + fb);
+    cb[3] = 0.5f * (b3 - b2);
+    const float la[4] = {0.0f, 1.0f - fa, fa, 0.0f}, lb[4] = {0.0f, 1.0f - fb, fb, 0.0f};
+    for (int ia = 0; ia < 4; ia++)
+        for (int ib = 0; ib < 4; ib++)
+            if (!rv_cubic_corner(ia, ib)) w[4 * ia + ib][i] = ca[ia] * lb[ib] + la[ia] * (cb[ib] - lb[ib]);
 }
 
 /* Stencil point (ia, ib) of the 4x4 blocks of eight points (from i0), all planes: neighbouring
@@ -129,13 +138,13 @@ RV_AI void shift_of(const rv_v8 v[RV_SOA_PLANES], int k, float dclip[16][RV_ROW]
 }
 
 /* Eight points (from i0) of a row, from their stencils to the interpolated (C, t) and medium at
- * their crossing points (lin[0-3], lin[4-7]); cubic: the 4x4 Catmull-Rom block relative to the
- * linear value, limited to the triangle's range by one blend factor for all four channels, except
+ * their crossing points (lin[0-3], lin[4-7]); cubic: the block's twelve points
+ * (rv_cubic_block_weights) relative to the linear value, limited to the triangle's range by one blend factor for all four channels, except
  * where nocub (if given) is set.  All in registers.
  * Returns whether a lane needed exp (exact 0): the caller then redoes the group with exact 1. */
 RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb, int kind,
                         int cubic, int exact, const float *dnf, const float *wt1, const float *wt2,
-                        float wa[4][RV_ROW], float wb[4][RV_ROW], const float *rpo, float corr,
+                        float w16[16][RV_ROW], const float *rpo, float corr,
                         float dclip[16][RV_ROW], const int32_t *nocub, float lin[8][RV_ROW])
 {
     rv_i8 big = {0};
@@ -203,21 +212,20 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
         memcpy(bw, &big, sizeof bw);
         return (bw[0] | bw[1] | bw[2] | bw[3]) != 0;
     }
-    rv_v8 wav[4], wbv[4], lo[4], hi[4], acc[4] = {{0}, {0}, {0}, {0}};
-    for (int k = 0; k < 4; k++) {
-        memcpy(&wav[k], &wa[k][i0], sizeof wav[k]);
-        memcpy(&wbv[k], &wb[k][i0], sizeof wbv[k]);
-    }
+    rv_v8 lo[4], hi[4], acc[4] = {{0}, {0}, {0}, {0}};
     for (int ch = 0; ch < 4; ch++) {
         rv_v8 x = S[1][ch], y = S[2][ch], v0 = V0[ch];
         rv_v8 l = RV_SEL8(x < y, x, y), h = RV_SEL8(x > y, x, y);
         lo[ch] = RV_SEL8(v0 < l, v0, l);
         hi[ch] = RV_SEL8(v0 > h, v0, h);
     }
-    /* the 4x4 block, relative to the linear value: values close together lose less to rounding */
+    /* the block's twelve points, relative to the linear value: values close together lose less
+     * to rounding */
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
-            rv_v8 w = wav[ia] * wbv[ib], s[4];
+            if (rv_cubic_corner(ia, ib)) continue;
+            rv_v8 w, s[4];
+            memcpy(&w, &w16[4 * ia + ib][i0], sizeof w);
             if (ia >= 1 && ia <= 2 && ib >= 1 && ib <= 2) {
                 for (int ch = 0; ch < 4; ch++) acc[ch] += w * (S[(ia - 1) + 2 * (ib - 1)][ch] - L[ch]);
                 continue;

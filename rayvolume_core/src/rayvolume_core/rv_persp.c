@@ -156,10 +156,10 @@ static void triangle_stencil(const rv_lattice *lat, const int s[3], const double
     bt->w[2][i] = one ? 0.0f : tri->w[2];
 }
 
-/* The 4x4 Catmull-Rom stencil point by point, unfolding across octant edges; near an octahedron
+/* The cubic block (rv_cubic_block_weights; its corners weigh 0) point by point, unfolding across octant edges; near an octahedron
  * vertex, where no unfolding exists, the voxel falls back to linear (cubic flag 0). */
-static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A, long B, long m, const float wa[4],
-                                  const float wb[4], int ok, rv_batch *bt, int i)
+static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A, long B, long m, const float w16[16],
+                                  int ok, rv_batch *bt, int i)
 {
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
@@ -168,7 +168,7 @@ static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A,
             int ss[3] = {s[0], s[1], s[2]};
             if (ok && rv_unfold(&a, &b, &c, ss)) {
                 lattice_point(lat, ss, a, b, c, bt, k, i);
-                bt->w[k][i] = wa[ia] * wb[ib];
+                bt->w[k][i] = w16[4 * ia + ib];
             } else {
                 ok = 0;
                 bt->q[k][i] = NULL;
@@ -213,9 +213,8 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
     triangle_stencil(&lat, s, u, m, lam * rv, rv, bt, i, &tri);
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
-    float wa[4], wb[4];
-    rv_cubic_weights((float)(u[0] - A), wa);
-    rv_cubic_weights((float)(u[1] - B), wb);
+    float w16[16];
+    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), w16);
     int ok = tri.k == 3;
     long x0 = g->e0[0] + s[0] * (A - 1), x1 = g->e0[0] + s[0] * (A + 2);
     long y0 = g->e0[1] + s[1] * (B - 1), y1 = g->e0[1] + s[1] * (B + 2);
@@ -231,12 +230,12 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
                 long q = base + ia * sa_ + ib * sb_ - (ia + ib) * sc_;
                 bt->q[k][i] = &j->cells[q];
                 bt->qr[k][i] = &j->rad[q];
-                bt->w[k][i] = wa[ia] * wb[ib];
+                bt->w[k][i] = w16[4 * ia + ib];
             }
         bt->cubic[i] = 1;
         return;
     }
-    cubic_stencil_general(&lat, s, A, B, m, wa, wb, ok, bt, i);
+    cubic_stencil_general(&lat, s, A, B, m, w16, ok, bt, i);
 }
 
 typedef struct {
@@ -551,9 +550,8 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
     triangle_stencil(&lat, s, u, M, lam * rv, rv, bt, i, &tri);
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
-    float wa[4], wb[4];
-    rv_cubic_weights((float)(u[0] - A), wa);
-    rv_cubic_weights((float)(u[1] - B), wb);
+    float w16[16];
+    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), w16);
     int ok = tri.k == 3;
     const rv_face *fc = &sa->face[face_index(s)];
     if (ok && !fc->empty && A - 1 >= fc->lo[0] && A + 2 <= fc->hi[0] && B - 1 >= fc->lo[1] && B + 2 <= fc->hi[1] &&
@@ -566,12 +564,12 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
                 size_t q = base + (size_t)ia * fc->wb + ib;
                 bt->q[k][i] = &fc->buf[par][q];
                 bt->qr[k][i] = &fc->rad[par][q];
-                bt->w[k][i] = wa[ia] * wb[ib];
+                bt->w[k][i] = w16[4 * ia + ib];
             }
         bt->cubic[i] = 1;
         return;
     }
-    cubic_stencil_general(&lat, s, A, B, M, wa, wb, ok, bt, i);
+    cubic_stencil_general(&lat, s, A, B, M, w16, ok, bt, i);
 }
 
 /* Sub-grid shells m <= 4 are marched exactly (see RV_EXACT_SUBSHELLS). */

@@ -200,7 +200,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
 
     double rv[RV_ROW], rp[RV_ROW], u0[RV_ROW], u1[RV_ROW];
     int32_t A[RV_ROW], B[RV_ROW];
-    float dstep[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW], wa[4][RV_ROW], wb4[4][RV_ROW];
+    float dstep[RV_ROW], dnf[RV_ROW], wt1[RV_ROW], wt2[RV_ROW], w16[16][RV_ROW];
     double fA[RV_ROW], fB[RV_ROW];
     const long lo1 = c->lo[1];
     const double rad0 = j->rad0;
@@ -343,8 +343,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     rv_step_lengths(j, cnt, rp, rv, dstep);
     if (cubic)
         for (int i = 0; i < cnt; i++) {
-            cubic_weights_at((float)u0[i], wa, i);
-            cubic_weights_at((float)u1[i], wb4, i);
+            cubic_weights_at((float)u0[i], (float)u1[i], w16, i);
         }
 
     /* on a voxel plane (x3 a multiple of 3) the far corners have weight 0: four corners do */
@@ -393,7 +392,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     for (int i = cnt; i < cnt8; i++) {
         rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
         nocub[i] = 0;
-        for (int k = 0; k < 4; k++) wa[k][i] = wb4[k][i] = 0.0f;
+        for (int k = 0; k < 16; k++) w16[k][i] = 0.0f;
     }
     /* A clipped view shifts by clipped lengths, from each stencil point's exact distance. */
     float dclip[16][RV_ROW];
@@ -402,6 +401,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
         for (int k = 0; k < 16; k++) {
             int ia = k >> 2, ib = k & 3;
             if (!cubic && !((ia == 1 || ia == 2) && (ib == 1 || ib == 2))) continue;
+            if (rv_cubic_corner(ia, ib)) continue;
             for (int i = 0; i < cnt; i++) {
                 /* the stored distance (of the point unfolded, across an edge), as rv_batch.c reads it */
                 double rq = (double)rows[rr[i] + ia][8 * cs + cb[i] + ib] + rad0;
@@ -414,7 +414,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     /* (a copy of stencil_group per method and kind of group, each unrolled for it) */
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3];
-#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, wa, wb4, rpo, corr, dc, cubic ? nocub : NULL, lin)
+#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, w16, rpo, corr, dc, cubic ? nocub : NULL, lin)
         int redo;
         if (cubic) {
             if (kind == 1) redo = RV_GROUP(1, 1, 0);
