@@ -35,7 +35,10 @@ setup(
             depends=sorted(glob.glob(os.path.join(src, "*.h"))),
             define_macros=[("Py_LIMITED_API", "0x030B0000")],
             py_limited_api=True,
-            extra_compile_args=["-std=c11", "-O3", "-fno-math-errno", "-fno-trapping-math", "-Wall", "-Wextra",
+            # -std=c11 turns off GCC's fusing of a * b + c into one FMA instruction (fp_contract, which
+            # clang does by default): asked for, it is 4-9% faster, and rounds once instead of twice
+            extra_compile_args=["-std=c11", "-O3", "-ffp-contract=fast", "-fno-math-errno", "-fno-trapping-math",
+                                "-Wall", "-Wextra",
                                 "-Wno-unused-parameter", "-pthread", "-D_GNU_SOURCE"],
             extra_link_args=["-pthread"],
         )
