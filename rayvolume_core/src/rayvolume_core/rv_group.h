@@ -177,13 +177,26 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
             Md[0][ch] = RV_SEL8(down, Md[3][ch], Md[0][ch]);
         }
     } else {
-        rv_v8 u[RV_SOA_PLANES];
-        load8(rows, cs, rr, cb, i0, kind, &back, 1, 1, v);
-        load8(rows, cs, rr, cb, i0, kind, &back, 2, 2, u);
-        for (int ch = 0; ch < RV_SOA_PLANES; ch++) v[ch] = RV_SEL8(down, u[ch], v[ch]);
-        shift_of(v, 5, dclip, i0, corr, &r0, &d);
-        shift_of(v, 10, dclip, i0, corr, &r0, &d3);
-        d = RV_SEL8(down, d3, d);
+        /* (the triangles of a group mostly point one way: then one of the two blocks is read) */
+        uint64_t dw[4], uw[4];
+        const rv_i8 up = ~down;
+        memcpy(dw, &down, sizeof dw);
+        memcpy(uw, &up, sizeof uw);
+        if ((dw[0] | dw[1] | dw[2] | dw[3]) == 0) {
+            load8(rows, cs, rr, cb, i0, kind, &back, 1, 1, v);
+            shift_of(v, 5, dclip, i0, corr, &r0, &d);
+        } else if ((uw[0] | uw[1] | uw[2] | uw[3]) == 0) {
+            load8(rows, cs, rr, cb, i0, kind, &back, 2, 2, v);
+            shift_of(v, 10, dclip, i0, corr, &r0, &d);
+        } else {
+            rv_v8 u[RV_SOA_PLANES];
+            load8(rows, cs, rr, cb, i0, kind, &back, 1, 1, v);
+            load8(rows, cs, rr, cb, i0, kind, &back, 2, 2, u);
+            for (int ch = 0; ch < RV_SOA_PLANES; ch++) v[ch] = RV_SEL8(down, u[ch], v[ch]);
+            shift_of(v, 5, dclip, i0, corr, &r0, &d);
+            shift_of(v, 10, dclip, i0, corr, &r0, &d3);
+            d = RV_SEL8(down, d3, d);
+        }
         shift8(v, &d, V0, exact, &big);
         for (int ch = 0; ch < 4; ch++) Md[0][ch] = v[4 + ch];
         load8(rows, cs, rr, cb, i0, kind, &back, 2, 1, v);

@@ -367,16 +367,20 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     unsigned char uni[RV_ROW / 8];
     /* (a column past cbmax, at least wb, reads vacuum there as it would past it) */
     const int32_t cbmax = (int32_t)(cs - RV_SOA_PAD - 11);
-    /* (a point handed back takes its neighbour's row, so as not to break up its group) */
-    int32_t rlast = 0;
     const int32_t col0 = (int32_t)(b0 - lo1) - 1;
     for (int i = 0; i < cnt; i++) {
         int32_t col = col0 + i + B[i];
         cb[i] = col < -RV_SOA_PAD ? -RV_SOA_PAD : (col > cbmax ? cbmax : col);
     }
-    for (int i = 0; i < cnt; i++) {
-        rlast = fbf[i] ? rlast : (int32_t)(a + A[i] - 1 - Rlo);
-        rr[i] = rlast;
+    const int32_t r0 = (int32_t)(a - 1 - Rlo);
+    for (int i = 0; i < cnt; i++) rr[i] = r0 + A[i];
+    if (anyfb) {
+        /* (a point handed back takes its neighbour's row, so as not to break up its group) */
+        int32_t rlast = 0;
+        for (int i = 0; i < cnt; i++) {
+            rlast = fbf[i] ? rlast : rr[i];
+            rr[i] = rlast;
+        }
     }
     /* the last group filled up with the columns after the last point (within the plane) */
     for (int i = cnt; i < cnt8; i++) {
