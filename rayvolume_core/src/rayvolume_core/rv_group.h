@@ -34,16 +34,22 @@ static inline void plane_column(float *row0, long cs, long col, const rv_cell *c
 /* The kind of each group of eight points (uni[i / 8], for cnt8 points): 1 where their blocks are
  * in one row at neighbouring columns, 2 where also one column back from some point on (never
  * before the planes' first column), 0 otherwise. */
+static inline int rv_all8(rv_i8 m)
+{
+    uint64_t w[4];
+    memcpy(w, &m, sizeof w);
+    return (w[0] & w[1] & w[2] & w[3]) == ~(uint64_t)0;
+}
+
 static inline void group_kinds(const int32_t *rr, const int32_t *cb, int cnt8, unsigned char *uni)
 {
+    const rv_i8 lane = {0, 1, 2, 3, 4, 5, 6, 7};
     for (int i = 0; i + 8 <= cnt8; i += 8) {
-        int row = 1, next = 1, back = 1;
-        for (int p = 1; p < 8; p++) {
-            int32_t d = cb[i + p] - cb[i] - p;
-            row &= rr[i + p] == rr[i];
-            next &= d == 0;
-            back &= (d == 0) | (d == -1);
-        }
+        rv_i8 c, r;
+        memcpy(&c, &cb[i], sizeof c);
+        memcpy(&r, &rr[i], sizeof r);
+        const rv_i8 d = c - cb[i] - lane;
+        int row = rv_all8(r == rr[i]), next = rv_all8(d == 0), back = rv_all8((d == 0) | (d == -1));
         back &= cb[i] > -RV_SOA_PAD;
         uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
     }

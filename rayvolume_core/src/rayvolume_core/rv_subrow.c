@@ -297,12 +297,13 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
         int edge = fA[i] + fB[i] >= Mp;
         fbf[i] = other | edge;
         anyfb |= fbf[i];
-        /* A block across an octant edge reads the points there unfolded (soa_edges); no cubic
-         * where a block point has two negative coordinates or its unfolding leaves the lattice,
-         * as the general path decides: a pair of the block's coordinates sums below 0 (the
-         * third is Mp - a - b). */
-        nocub[i] = (fA[i] + fB[i] - 2.0 < 0.0) | (Mp - fB[i] - 2.0 < 0.0) | (Mp - fA[i] - 2.0 < 0.0);
     }
+    /* A block across an octant edge reads the points there unfolded (soa_edges); no cubic where a
+     * block point has two negative coordinates or its unfolding leaves the lattice, as the general
+     * path decides: a pair of the block's coordinates sums below 0 (the third is Mp - a - b). */
+    if (cubic)
+        for (int i = 0; i < cnt; i++)
+            nocub[i] = (fA[i] + fB[i] - 2.0 < 0.0) | (Mp - fB[i] - 2.0 < 0.0) | (Mp - fA[i] - 2.0 < 0.0);
     /* The stencil's rows: a + A - 1 + ia, ia in [0, 3] (cubic) or [1, 2] (linear), for the points
      * kept; a point whose rows would not fit the cache beside the others' goes to the general path
      * (none does: A varies by one or two along a row). */
@@ -395,9 +396,12 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     for (int i = 0; i < cnt; i++) rpo[i] = (float)(rp[i] - rad0);
     for (int i = cnt; i < cnt8; i++) {
         rpo[i] = dnf[i] = wt1[i] = wt2[i] = 0.0f;
-        nocub[i] = 0;
-        for (int k = 0; k < 16; k++) w16[k][i] = 0.0f;
     }
+    if (cubic)
+        for (int i = cnt; i < cnt8; i++) {
+            nocub[i] = 0;
+            for (int k = 0; k < 16; k++) w16[k][i] = 0.0f;
+        }
     /* A clipped view shifts by clipped lengths, from each stencil point's exact distance. */
     float dclip[16][RV_ROW];
     if (clipped) {
