@@ -32,8 +32,8 @@ static inline void plane_column(float *row0, long cs, long col, const rv_cell *c
 }
 
 /* The kind of each group of eight points (uni[i / 8], for cnt8 points): 1 where their blocks are
- * in one row at neighbouring columns, 2 where also one column back from some point on (never
- * before the planes' first column), 0 otherwise. */
+ * in one row at neighbouring columns, 2 where also one column back from some point on, the last
+ * among them (never before the planes' first column), 0 otherwise. */
 static inline int rv_all8(rv_i8 m)
 {
     uint64_t w[4];
@@ -49,7 +49,7 @@ static inline void group_kinds(const int32_t *rr, const int32_t *cb, int cnt8, u
         memcpy(&c, &cb[i], sizeof c);
         memcpy(&r, &rr[i], sizeof r);
         const rv_i8 d = c - cb[i] - lane;
-        int row = rv_all8(r == rr[i]), next = rv_all8(d == 0), back = rv_all8((d == 0) | (d == -1));
+        int row = rv_all8(r == rr[i]), next = rv_all8(d == 0), back = rv_all8((d == 0) | (d == -1)) && d[7] == -1;
         back &= cb[i] > -RV_SOA_PAD;
         uni[i >> 3] = (unsigned char)(!row ? 0 : (next ? 1 : (back ? 2 : 0)));
     }
@@ -85,11 +85,12 @@ RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int
     if (kind == 1) {
         for (int ch = 0; ch < RV_SOA_PLANES; ch++) memcpy(&v[ch], src + ch * cs, sizeof v[ch]);
     } else if (kind == 2) {
+        /* one load from a column back, its lanes moved (back[p]: p, or p + 1 for the points
+         * that did not fall back; the last one did), not two loads and a select */
         for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
             rv_v8 y;
-            memcpy(&v[ch], src + ch * cs, sizeof v[ch]);
             memcpy(&y, src + ch * cs - 1, sizeof y);
-            v[ch] = RV_SEL8(*back, y, v[ch]);
+            v[ch] = __builtin_shuffle(y, *back);
         }
     } else {
         float tile[RV_SOA_PLANES][8];
@@ -157,7 +158,8 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
     rv_i8 back = {0};
     if (kind == 2) {
         memcpy(&back, &cb[i0], sizeof back);
-        back = back != cb[i0] + (rv_i8){0, 1, 2, 3, 4, 5, 6, 7};
+        const rv_i8 lane = {0, 1, 2, 3, 4, 5, 6, 7};
+        back = lane + 1 + (back != cb[i0] + lane);
     }
     rv_v8 r0, dn, w1, w2, v[RV_SOA_PLANES];
     memcpy(&r0, &rpo[i0], sizeof r0);
