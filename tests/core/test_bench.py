@@ -24,3 +24,20 @@ def test_quick_bench_prints_a_row_per_method():
     assert err["subgrid-cubic"] < err["subgrid-linear"] < err["linear"]
     assert err["exact"] == 0.0
     assert all(ms[k] < ms["exact"] for k in ms if k != "exact")
+
+
+def test_floors_compare_every_method_in_one_run():
+    best, rows = bench.floors(rounds=1)
+    assert set(best) == {"baseline pass", "linear", "cubic", "subgrid-linear", "subgrid-cubic"}
+    assert all(v > 0.0 for v in best.values())
+    names = [r[0] for r in rows]
+    assert names[:4] == [f for f, _ in bench.FLOORS]
+    assert names[4:] == [f"paper / {m[0]}" for m in bench.METHODS]
+    for what, ratio, floor, met in rows:
+        # each ratio is what its name says, and met is its comparison with the floor
+        if what.startswith("paper / "):
+            name = what.split(" / ")[1]
+            assert ratio == bench.PAPER_SECONDS[name] / best[name] and met == (ratio >= floor)
+        else:
+            num, den = what.split(" / ")
+            assert ratio == best[num] / best[den] and met == (ratio <= floor)

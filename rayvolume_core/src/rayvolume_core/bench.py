@@ -2,6 +2,7 @@
 
     python -m rayvolume_core.bench            # full study: three sizes, three scenes, three views, plots
     python -m rayvolume_core.bench --quick    # one scene at 64^3, one row per method, under 40 s
+    python -m rayvolume_core.bench --floors   # the core issue's speed floors alone, about a minute
 
 Times are the minimum of repeated runs with every core; errors are against the long-characteristics
 reference (on a random sample of voxels for the large grids).  A baseline pass (np.exp of the
@@ -210,6 +211,47 @@ def plot(results, spread, diff, out):
     print(f"plots written to {out}/bench_pareto.png and {out}/bench_diffusion.png")
 
 
+# ---- the speed floors ------------------------------------------------------------------------
+
+# time ratios that must stay at or below their floor; then every method must be at least 100x faster
+# than the paper
+FLOORS = [("linear / baseline pass", 8.0), ("cubic / linear", 4.0), ("subgrid-linear / linear", 12.0),
+          ("subgrid-cubic / linear", 25.0)]
+
+
+def floors(rounds=5):
+    """The core issue's speed floors on the paper's model (smooth cloud, eye inside): rounds of the
+    baseline pass and each method in turn, so that a noisy machine slows all of them alike, then
+    the minimum of each.  -> (times in seconds by name, rows of (what, ratio, floor, met))."""
+    ext, emi = smooth_cloud(PAPER_SIZE)
+    view = views(PAPER_SIZE)["eye inside"]
+    times = {"baseline pass": [], **{m[0]: [] for m in METHODS}}
+    for _ in range(rounds):
+        times["baseline pass"].append(baseline(ext, emi))
+        for name, interp, sub in METHODS:
+            times[name].append(best_time(lambda: build(ext, emi, interpolation=interp, subgrid=sub, **view), 1))
+    best = {k: min(v) for k, v in times.items()}
+    ratio = {"linear / baseline pass": best["linear"] / best["baseline pass"]}
+    for name in ("cubic", "subgrid-linear", "subgrid-cubic"):
+        ratio[f"{name} / linear"] = best[name] / best["linear"]
+    rows = [(what, ratio[what], floor, ratio[what] <= floor) for what, floor in FLOORS]
+    rows += [(f"paper / {name}", PAPER_SECONDS[name] / best[name], 100.0, PAPER_SECONDS[name] / best[name] >= 100.0)
+             for name, _, _ in METHODS]
+    return best, rows
+
+
+def print_floors(rounds=5):
+    best, rows = floors(rounds)
+    size = "x".join(map(str, PAPER_SIZE))
+    print(f"\nSpeed floors ({size} smooth cloud, eye inside; {rounds} rounds of every pass in turn, minima):")
+    print("  " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in best.items()))
+    for what, r, floor, met in rows:
+        sign = ">=" if what.startswith("paper") else "<="
+        print(f"  {what:<26} {r:>8.2f}x   floor {sign} {floor:g}x   {'met' if met else 'NOT MET'}")
+    sys.stdout.flush()
+    return all(met for *_, met in rows)
+
+
 def fit_exponent(sizes, times):
     n = np.array([np.prod(s) for s in sizes], float)
     return float(np.polyfit(np.log(n), np.log(times), 1)[0])
@@ -218,10 +260,14 @@ def fit_exponent(sizes, times):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one scene at 64^3, one row per method")
+    ap.add_argument("--floors", action="store_true", help="the speed floors alone (paper's model, eye inside)")
     ap.add_argument("--out", default="out/bench", help="folder for the plots")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     print(f"rayvolume_core bench: {cpu_count()} threads; times are the minimum of repeated runs")
+    if args.floors:
+        print_floors()
+        return 0
     if args.quick:
         shape = (64, 64, 64)
         ext, emi = smooth_cloud(shape)
@@ -260,6 +306,7 @@ def main(argv=None):
     for name, row in spread.items():
         print(f"  {name:<15} " + " ".join(f"{v:<7.2f}" for v in row))
     plot(results, spread, (res, src, eye), args.out)
+    print_floors()
     return 0
 
 
