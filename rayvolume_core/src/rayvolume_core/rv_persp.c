@@ -4,6 +4,7 @@
  * s.x = n with s the octant's signs, and its lattice points are the integer (a, b, c) >= 0 with
  * a + b + c = n, placed at e0 + s * (a, b, c). */
 #include <pthread.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -432,7 +433,7 @@ typedef struct {
 struct rv_sub_arg {
     rv_geo geo;
     rv_face face[8];
-    double busy[2][2];       /* two threads: seconds each spent on its rows, by shell parity */
+    atomic_long claims;      /* two threads: rows claimed, over all shells (sub_task) */
 };
 
 static inline int face_index(const int s[3])
@@ -594,6 +595,87 @@ static inline long row_points(const rv_face *fc, long M, long a)
     return b1 >= b0 ? b1 - b0 + 1 : 0;
 }
 
+/* Row a of face fi of shell m (sub-lattice coordinates summing to 3 m): the row kernel where it
+ * applies, then the general path for the points it hands back; else the general path, or the
+ * exact one on the first shells. */
+static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *fb, rv_subrow_soa *soa,
+                    const rv_subface *prevf, rv_batch *bt)
+{
+    const rv_geo *g = &sa->geo;
+    const rv_face *fc = &sa->face[fi];
+    const long M = 3 * m;
+    const int par = (int)(m & 1);
+    int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
+    long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
+    /* c = M - a - b must lie in [lo2, hi2] */
+    if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
+    if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
+    rv_cell *row_cells = &fc->buf[par][(a - fc->lo[0]) * fc->wb];
+    float *row_rad = &fc->rad[par][(a - fc->lo[0]) * fc->wb];
+    if (fb && m > RV_EXACT_SUBSHELLS && b0 <= b1) {
+        /* the row kernel, then the general path for the points it hands back */
+        rv_subrow_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]},
+                            {fs[0], fs[1], fs[2]}, m, a,
+                            {fc->lo[0], fc->lo[1], fc->lo[2]}, {fc->hi[0], fc->hi[1], fc->hi[2]},
+                            fc->wb, row_cells, row_rad, fc->buf[par ^ 1], fc->rad[par ^ 1], soa, prevf};
+        long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
+        for (long q = 0; q < nfb; q++) {
+            long b = fb[q], c = M - a - b;
+            long outv = -1;
+            if (!(a % 3 || b % 3 || c % 3) &&
+                !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
+                long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3,
+                     z = g->e0[2] + fs[2] * c / 3;
+                if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
+                    outv = ((long)x * j->ny + y) * j->nz + z;
+            }
+            batch_add_sub(j, g, sa, m, fs, a, b, c, &row_cells[b - fc->lo[1]], &row_rad[b - fc->lo[1]],
+                          outv, bt);
+            if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+        }
+        rv_batch_run(j, bt);
+        bt->cnt = 0;
+        return;
+    }
+    for (long b = b0; b <= b1; b++) {
+        long c = M - a - b;
+        rv_cell *out = &row_cells[b - fc->lo[1]];
+        long outv = -1;
+        /* a voxel: written once, from the octant that owns it (+ on zero axes) */
+        if (!(a % 3 || b % 3 || c % 3) &&
+            !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
+            long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
+            if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
+                outv = ((long)x * j->ny + y) * j->nz + z;
+        }
+        if (m > RV_EXACT_SUBSHELLS) {
+            batch_add_sub(j, g, sa, m, fs, a, b, c, out, &row_rad[b - fc->lo[1]], outv, bt);
+            if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+            continue;
+        }
+        exact_sub_point(j, g, fs, a, b, c, out);
+        double w[3];
+        for (int ax = 0; ax < 3; ax++) w[ax] = fs[ax] * (ax == 0 ? a : ax == 1 ? b : c) / 3.0 - g->f[ax];
+        row_rad[b - fc->lo[1]] = (float)(rv_len(j, w) - j->rad0);
+        if (outv >= 0) {
+            rv_put_voxel(j, outv, out->c, out->t);
+        }
+    }
+    /* batches never span rows: same result for any number of threads */
+    rv_batch_run(j, bt);
+    bt->cnt = 0;
+}
+
+/* Row k of shell m in the order of the faces and, in each, of a: its face and a (rows per face
+ * from prefix, nfaces + 1 entries). */
+static inline void sub_row_at(const long prefix[9], const long first_a[8], long k, int *fi, long *a)
+{
+    int f = 0;
+    while (k >= prefix[f + 1]) f++;
+    *fi = f;
+    *a = first_a[f] + (k - prefix[f]);
+}
+
 static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     sub_arg *sa = argp;
@@ -617,120 +699,59 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         free(fb);
         fb = NULL;
     }
-    double split = 0.5;
+    long base = 0;
     for (long m = g->nmin; m <= g->nmax; m++) {
-        long M = 3 * m, total = 0, acc = 0;
-        int par = (int)(m & 1);
+        const long M = 3 * m;
+        const int par = (int)(m & 1);
+        /* the shell's rows, face by face: a from the face's first to min(its last, M) */
+        long prefix[9] = {0}, first_a[8];
         for (int fi = 0; fi < 8; fi++) {
             const rv_face *fc = &sa->face[fi];
-            if (fc->empty) continue;
             long a1 = fc->hi[0] < M ? fc->hi[0] : M;
-            for (long a = fc->lo[0]; a <= a1; a++) total += row_points(fc, M, a);
+            first_a[fi] = fc->lo[0];
+            prefix[fi + 1] = prefix[fi] + (fc->empty || a1 < fc->lo[0] ? 0 : a1 - fc->lo[0] + 1);
         }
-        /* Contiguous runs of rows per thread, so that neighbouring rows (which share their
-         * stencils' cache lines) and the same rows from shell to shell stay on one core.  Two
-         * threads split the points in the ratio of their speeds on the previous shell (rows
-         * near the octant edges cost more, and a core may be slowed by others): an equal split
-         * left one thread waiting a tenth of the build.  Results do not depend on the split. */
-        long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
-        if (nth == 2) {
-            long cut = (long)((double)total * split);
-            t0 = tid ? cut : 0;
-            t1 = tid ? total : cut;
-        }
+        const long rows = prefix[8];
         rv_subface prevf[8];
         for (int fi = 0; fi < 8; fi++) {
             const rv_face *fc = &sa->face[fi];
             prevf[fi] = (rv_subface){fc->buf[par ^ 1], fc->rad[par ^ 1], {fc->lo[0], fc->lo[1], fc->lo[2]},
                                      {fc->hi[0], fc->hi[1], fc->hi[2]}, fc->wb, fc->empty};
         }
-        struct timespec ts0;
-        clock_gettime(CLOCK_MONOTONIC, &ts0);
-        for (int fi = 0; fi < 8; fi++) {
-            rv_face *fc = &sa->face[fi];
-            if (fc->empty) continue;
-            int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
-            long a1 = fc->hi[0] < M ? fc->hi[0] : M;
-            for (long a = fc->lo[0]; a <= a1; a++) {
-                long before = acc;
-                acc += row_points(fc, M, a);
-                if (before < t0 || before >= t1) continue;
-                long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
-                /* c = M - a - b must lie in [lo2, hi2] */
-                if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
-                if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
-                rv_cell *row_cells = &fc->buf[par][(a - fc->lo[0]) * fc->wb];
-                float *row_rad = &fc->rad[par][(a - fc->lo[0]) * fc->wb];
-                if (fb && m > RV_EXACT_SUBSHELLS && b0 <= b1) {
-                    /* the row kernel, then the general path for the points it hands back */
-                    rv_subrow_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]},
-                                        {fs[0], fs[1], fs[2]}, m, a,
-                                        {fc->lo[0], fc->lo[1], fc->lo[2]}, {fc->hi[0], fc->hi[1], fc->hi[2]},
-                                        fc->wb, row_cells, row_rad, fc->buf[par ^ 1], fc->rad[par ^ 1], &soa, prevf};
-                    long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
-                    for (long q = 0; q < nfb; q++) {
-                        long b = fb[q], c = M - a - b;
-                        long outv = -1;
-                        if (!(a % 3 || b % 3 || c % 3) &&
-                            !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
-                            long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3,
-                                 z = g->e0[2] + fs[2] * c / 3;
-                            if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
-                                outv = ((long)x * j->ny + y) * j->nz + z;
-                        }
-                        batch_add_sub(j, g, sa, m, fs, a, b, c, &row_cells[b - fc->lo[1]], &row_rad[b - fc->lo[1]],
-                                      outv, bt);
-                        if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
-                    }
-                    rv_batch_run(j, bt);
-                    bt->cnt = 0;
-                    continue;
-                }
-                for (long b = b0; b <= b1; b++) {
-                    long c = M - a - b;
-                    rv_cell *out = &row_cells[b - fc->lo[1]];
-                    long outv = -1;
-                    /* a voxel: written once, from the octant that owns it (+ on zero axes) */
-                    if (!(a % 3 || b % 3 || c % 3) &&
-                        !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
-                        long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
-                        if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
-                            outv = ((long)x * j->ny + y) * j->nz + z;
-                    }
-                    if (m > RV_EXACT_SUBSHELLS) {
-                        batch_add_sub(j, g, sa, m, fs, a, b, c, out, &row_rad[b - fc->lo[1]], outv, bt);
-                        if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
-                        continue;
-                    }
-                    exact_sub_point(j, g, fs, a, b, c, out);
-                    double w[3];
-                    for (int ax = 0; ax < 3; ax++) w[ax] = fs[ax] * (ax == 0 ? a : ax == 1 ? b : c) / 3.0 - g->f[ax];
-                    row_rad[b - fc->lo[1]] = (float)(rv_len(j, w) - j->rad0);
-                    if (outv >= 0) {
-                        rv_put_voxel(j, outv, out->c, out->t);
-                    }
-                }
-                /* batches never span rows: same result for any number of threads */
-                rv_batch_run(j, bt);
-                bt->cnt = 0;
-            }
-        }
+        rv_subrow_soa *sp = fb ? &soa : NULL;
+        int fi;
+        long a;
         if (nth == 2) {
-            struct timespec ts1;
-            clock_gettime(CLOCK_MONOTONIC, &ts1);
-            sa->busy[m & 1][tid] = (double)(ts1.tv_sec - ts0.tv_sec) + 1e-9 * (double)(ts1.tv_nsec - ts0.tv_nsec);
+            /* Two threads take rows from the two ends of the shell's list, one claim at a time,
+             * until they meet: each keeps a contiguous run of rows (neighbouring rows share their
+             * stencils' rows, kept in its row planes), and neither waits for the other longer
+             * than a row at the barrier, however the rows' costs differ or a core is slowed.  The
+             * claims never reset: each shell takes rows + 2 of them (a last, failed one each).
+             * Rows are independent within a shell: results do not depend on who takes which. */
+            long front = 0, back = rows - 1;
+            for (;;) {
+                long c = atomic_fetch_add_explicit(&sa->claims, 1, memory_order_relaxed) - base;
+                if (c >= rows) break;
+                sub_row_at(prefix, first_a, tid == 0 ? front++ : back--, &fi, &a);
+                sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
+            }
+            base += rows + 2;
+        } else {
+            /* contiguous runs of rows with equal numbers of points */
+            long total = 0, acc = 0;
+            for (long k = 0; k < rows; k++) {
+                sub_row_at(prefix, first_a, k, &fi, &a);
+                total += row_points(&sa->face[fi], M, a);
+            }
+            const long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
+            for (long k = 0; k < rows; k++) {
+                sub_row_at(prefix, first_a, k, &fi, &a);
+                long before = acc;
+                acc += row_points(&sa->face[fi], M, a);
+                if (before >= t0 && before < t1) sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
+            }
         }
         rv_barrier_wait(bar);
-        if (nth == 2) {
-            /* both threads compute the same next split from this shell's times (the other
-             * parity's slots are written only after the next barrier) */
-            double b0 = sa->busy[m & 1][0], b1 = sa->busy[m & 1][1];
-            if (b0 > 0.0 && b1 > 0.0) {
-                double r0 = split / b0, r1 = (1.0 - split) / b1;
-                double want = r0 / (r0 + r1);
-                split = 0.5 * split + 0.5 * (want < 0.2 ? 0.2 : (want > 0.8 ? 0.8 : want));
-            }
-        }
     }
     if (fb) rv_subrow_soa_free(&soa);
     free(fb);
@@ -754,6 +775,7 @@ int rv_persp_subgrid(rv_job *j)
 {
     sub_arg sa;
     memset(&sa, 0, sizeof sa);
+    atomic_init(&sa.claims, 0);
     geo_init(j, &sa.geo);
     sa.geo.sub = 3;
     size_t need = 0;
