@@ -106,8 +106,9 @@ def test_exact_reference_of_emitting_homogeneous_box():
 
 
 def test_results_do_not_depend_on_thread_count():
-    """Two threads take their own paths (shell rows from either end, the sub-grid's speed-ratio
-    split of each shell), three the shared ones: all must give the one-thread result bitwise."""
+    """Two threads take their own paths (shell rows from either end, the sub-grid's rows claimed
+    from both ends of each shell's list), three the shared ones: all must give the one-thread
+    result bitwise."""
     ext, emi = smooth_volume()
     for interp, sub in METHODS:
         a = rc.build(ext, emi, eye=(10.3, 11.6, 9.2), interpolation=interp, subgrid=sub, threads=1)
