@@ -54,6 +54,8 @@ typedef int32_t rv_i8 __attribute__((vector_size(32)));
 static inline void rv_transpose8(const float *const src[8], float *const dst[8])
 {
     rv_v8 r[8], s[8], t[8];
+    /* (unrolled, or GCC copies the cells through the stack in halves, and the reloads stall) */
+#pragma GCC unroll 8
     for (int p = 0; p < 8; p++) memcpy(&r[p], src[p], sizeof r[p]);
     for (int p = 0; p < 8; p += 2) {
         s[p] = __builtin_shuffle(r[p], r[p + 1], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
@@ -67,6 +69,7 @@ static inline void rv_transpose8(const float *const src[8], float *const dst[8])
     /* t[q] holds channels (c, c + 4) of points 0-3 in its halves, t[q + 4] those of points 4-7,
      * with c = 0, 2, 1, 3 for q = 0..3 */
     static const int chan_lo[4] = {0, 2, 1, 3};
+#pragma GCC unroll 4
     for (int q = 0; q < 4; q++) {
         rv_v8 lo = __builtin_shuffle(t[q], t[q + 4], (rv_i8){0, 1, 2, 3, 8, 9, 10, 11});
         rv_v8 hi = __builtin_shuffle(t[q], t[q + 4], (rv_i8){4, 5, 6, 7, 12, 13, 14, 15});
