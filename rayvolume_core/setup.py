@@ -36,7 +36,7 @@ setup(
             define_macros=[("Py_LIMITED_API", "0x030B0000")],
             py_limited_api=True,
             # -std=c11 turns off GCC's fusing of a * b + c into one FMA instruction (fp_contract, which
-            # clang does by default): asked for, it is 4-9% faster, and rounds once instead of twice
+            # clang does by default): asked for, it is 3-10% faster, and rounds once instead of twice
             extra_compile_args=["-std=c11", "-O3", "-ffp-contract=fast", "-fno-math-errno", "-fno-trapping-math",
                                 "-Wall", "-Wextra",
                                 "-Wno-unused-parameter", "-pthread", "-D_GNU_SOURCE"],

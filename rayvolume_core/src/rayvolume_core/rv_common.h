@@ -192,8 +192,8 @@ static inline void rv_cubic_weights(float f, float w[4])
 /* The cubic block's weights, point (ia, ib) at w[4 ia + ib], for fractions fa, fb in [0, 1): the
  * Boolean sum of Catmull-Rom across a with linear across b and of linear across a with
  * Catmull-Rom across b, less bilinear (both counted it).  Like the 4x4 Catmull-Rom tensor it
- * reproduces quadratics, so it is as accurate on smooth media (within 2% of it on random smooth
- * fields), but its four corners weigh 0: twelve points to shift and sum, not sixteen. */
+ * reproduces quadratics (on random smooth fields their errors differ by 2%; the bench's errors
+ * are 0-12% higher), but its four corners weigh 0: twelve points to shift and sum, not sixteen. */
 static inline int rv_cubic_corner(int ia, int ib)
 {
     return (ia == 0 || ia == 3) && (ib == 0 || ib == 3);

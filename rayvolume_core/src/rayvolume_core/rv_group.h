@@ -244,9 +244,9 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
      * to rounding (in this order: the sums round the same as ever); kept a loop, which runs 5-10%
      * faster than GCC's unrolled copies of it */
 #pragma GCC unroll 1
-    for (int k = 1; k < 15; k++) {
+    for (int k = 0; k < 16; k++) {
         const int ia = k >> 2, ib = k & 3;
-        if (k == 3 || k == 12) continue;
+        if (rv_cubic_corner(ia, ib)) continue;
         rv_v8 w, s[4];
         memcpy(&w, &w16[k][i0], sizeof w);
         if (k == 5 || k == 6 || k == 9 || k == 10) {
