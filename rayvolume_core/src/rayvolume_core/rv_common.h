@@ -189,24 +189,27 @@ static inline void rv_cubic_weights(float f, float w[4])
     w[3] = 0.5f * (f3 - f2);
 }
 
-/* The cubic block's weights, point (ia, ib) at w[4 ia + ib], for fractions fa, fb in [0, 1): the
- * Boolean sum of Catmull-Rom across a with linear across b and of linear across a with
- * Catmull-Rom across b, less bilinear (both counted it).  Like the 4x4 Catmull-Rom tensor it
- * reproduces quadratics (on random smooth fields their errors differ by 2%; the bench's errors
- * are 0-12% higher), but its four corners weigh 0: twelve points to shift and sum, not sixteen. */
+/* The cubic block's weights, point (ia, ib) at w[4 ia + ib], for fractions fa, fb in [0, 1).
+ * corners 1: the 4x4 Catmull-Rom tensor (the voxel lattice's cubic).  corners 0 (the sub-grid's):
+ * the Boolean sum of Catmull-Rom across a with linear across b and of linear across a with
+ * Catmull-Rom across b, less bilinear (both counted it), which reproduces quadratics as the tensor
+ * does but weighs its four corners 0: twelve points to shift and sum, not sixteen.  On the voxel
+ * lattice that costs 2-12% more error (1.3 dB in the demo against Cycles), on the three times
+ * denser sub-lattice 0-4%. */
 static inline int rv_cubic_corner(int ia, int ib)
 {
     return (ia == 0 || ia == 3) && (ib == 0 || ib == 3);
 }
 
-static inline void rv_cubic_block_weights(float fa, float fb, float w[16])
+static inline void rv_cubic_block_weights(float fa, float fb, int corners, float w[16])
 {
     float ca[4], cb[4];
     rv_cubic_weights(fa, ca);
     rv_cubic_weights(fb, cb);
     const float la[4] = {0.0f, 1.0f - fa, fa, 0.0f}, lb[4] = {0.0f, 1.0f - fb, fb, 0.0f};
     for (int ia = 0; ia < 4; ia++)
-        for (int ib = 0; ib < 4; ib++) w[4 * ia + ib] = ca[ia] * lb[ib] + la[ia] * (cb[ib] - lb[ib]);
+        for (int ib = 0; ib < 4; ib++)
+            w[4 * ia + ib] = corners ? ca[ia] * cb[ib] : ca[ia] * lb[ib] + la[ia] * (cb[ib] - lb[ib]);
 }
 
 /* Limiter: blend from the linear to the cubic value with one factor for all four channels,

@@ -1,5 +1,5 @@
-/* Cubic shell update of the voxel lattice in shell order, a row at a time: the cubic block
- * (rv_cubic_block_weights: twelve points of a 4x4 block) of the shell lattice around the crossing
+/* Cubic shell update of the voxel lattice in shell order, a row at a time: the 4x4 Catmull-Rom
+ * block (rv_cubic_block_weights) of the shell lattice around the crossing
  * point, eight voxels of an octant's run of a row at a time (stencil_group in rv_group.h), from the previous shell's rows of that octant gathered
  * once into channel planes (lattice_row), the points across the octant's edges unfolded into
  * them; only the voxels whose crossing is on the octant's edge (single-point stencil) go to the
@@ -164,7 +164,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         A[i] = (int32_t)fa;
         B[i] = (int32_t)fb;
         float al = (float)(u0[i] - fa), be = (float)(u1[i] - fb);
-        cubic_weights_at(al, be, w16, i);
+        cubic_weights_at(al, be, 1, w16, i);
         float fd = al + be > 1.0f ? 1.0f : 0.0f;
         dnf[i] = fd;
         wt1[i] = al + fd * (1.0f - be - al);
@@ -258,7 +258,6 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     if (j->clipped) {
         const double cs_ = j->clip_start, ce = j->clip_end;
         for (int k = 0; k < 16; k++) {
-            if (rv_cubic_corner(k >> 2, k & 3)) continue;
             for (int i = 0; i < cnt8; i++) {
                 double rq = (double)rows[rr[i] + (k >> 2)][8 * cs + cb[i] + (k & 3)] + j->rad0;
                 float d = rq >= rp[i < cnt ? i : 0] ? rv_clip_len(rp[i < cnt ? i : 0], rq, cs_, ce)
@@ -271,7 +270,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     float lin[8][RV_ROW];
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3], redo;
-#define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, EX, dnf, wt1, wt2, w16, rpo, corr, dc, nocub, lin)
+#define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, 1, EX, dnf, wt1, wt2, w16, rpo, corr, dc, nocub, lin)
         if (kind == 1) redo = RV_GROUP(1, 0);
         else if (kind == 2) redo = RV_GROUP(2, 0);
         else redo = RV_GROUP(0, 0);

@@ -55,9 +55,9 @@ static inline void group_kinds(const int32_t *rr, const int32_t *cb, int cnt8, u
     }
 }
 
-/* The cubic block's weights for fractions fa, fb into w[4 ia + ib][i], the corners left out
- * (rv_cubic_block_weights, written out so that the callers' loops over i vectorize). */
-RV_AI void cubic_weights_at(float fa, float fb, float w[16][RV_ROW], int i)
+/* The cubic block's weights for fractions fa, fb into w[4 ia + ib][i], without the corners unless
+ * corners (rv_cubic_block_weights, written out so that the callers' loops over i vectorize). */
+RV_AI void cubic_weights_at(float fa, float fb, int corners, float w[16][RV_ROW], int i)
 {
     float ca[4], cb[4];
     float a2 = fa * fa, a3 = a2 * fa, b2 = fb * fb, b3 = b2 * fb;
@@ -72,7 +72,8 @@ RV_AI void cubic_weights_at(float fa, float fb, float w[16][RV_ROW], int i)
     const float la[4] = {0.0f, 1.0f - fa, fa, 0.0f}, lb[4] = {0.0f, 1.0f - fb, fb, 0.0f};
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++)
-            if (!rv_cubic_corner(ia, ib)) w[4 * ia + ib][i] = ca[ia] * lb[ib] + la[ia] * (cb[ib] - lb[ib]);
+            if (corners) w[4 * ia + ib][i] = ca[ia] * cb[ib];
+            else if (!rv_cubic_corner(ia, ib)) w[4 * ia + ib][i] = ca[ia] * lb[ib] + la[ia] * (cb[ib] - lb[ib]);
 }
 
 /* Stencil point (ia, ib) of the 4x4 blocks of eight points (from i0), all planes: neighbouring
@@ -145,12 +146,12 @@ RV_AI void shift_of(const rv_v8 v[RV_SOA_PLANES], int k, float dclip[16][RV_ROW]
 }
 
 /* Eight points (from i0) of a row, from their stencils to the interpolated (C, t) and medium at
- * their crossing points (lin[0-3], lin[4-7]); cubic: the block's twelve points
- * (rv_cubic_block_weights) relative to the linear value, limited to the triangle's range by one
+ * their crossing points (lin[0-3], lin[4-7]); cubic: the block's sixteen points (corners) or
+ * twelve (rv_cubic_block_weights) relative to the linear value, limited to the triangle's range by one
  * blend factor for all four channels, except where nocub (if given) is set.  All in registers.
  * Returns whether a lane needed exp (exact 0): the caller then redoes the group with exact 1. */
 RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t *rr, const int32_t *cb, int kind,
-                        int cubic, int exact, const float *dnf, const float *wt1, const float *wt2,
+                        int cubic, int corners, int exact, const float *dnf, const float *wt1, const float *wt2,
                         float w16[16][RV_ROW], const float *rpo, float corr,
                         float dclip[16][RV_ROW], const int32_t *nocub, float lin[8][RV_ROW])
 {
@@ -240,13 +241,13 @@ RV_AI int stencil_group(const float *const *rows, long cs, int i0, const int32_t
         lo[ch] = RV_SEL8(v0 < l, v0, l);
         hi[ch] = RV_SEL8(v0 > h, v0, h);
     }
-    /* the block's twelve points, relative to the linear value: values close together lose less
-     * to rounding (in this order: the sums round the same as ever); kept a loop, which runs 5-10%
+    /* the block's points, relative to the linear value: values close together lose less to
+     * rounding (in this order: the sums round the same as ever); kept a loop, which runs 5-10%
      * faster than GCC's unrolled copies of it */
 #pragma GCC unroll 1
     for (int k = 0; k < 16; k++) {
         const int ia = k >> 2, ib = k & 3;
-        if (rv_cubic_corner(ia, ib)) continue;
+        if (!corners && rv_cubic_corner(ia, ib)) continue;
         rv_v8 w, s[4];
         memcpy(&w, &w16[k][i0], sizeof w);
         if (k == 5 || k == 6 || k == 9 || k == 10) {

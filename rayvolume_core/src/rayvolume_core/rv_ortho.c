@@ -101,8 +101,7 @@ static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *p
     float cub[4] = {0, 0, 0, 0};
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
-            if (rv_cubic_corner(ia, ib)) continue;
-            float w = w16[4 * ia + ib];
+            float w = w16[4 * ia + ib];   /* (the sub-grid's corners weigh 0) */
             const rv_cell *c = lattice(j, g, prev, A - 1 + ia, B - 1 + ib, kk);
             /* relative to the bilinear value: values close together lose less to rounding */
             if (c) {
@@ -126,7 +125,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     double fl0 = floor(g->off[0]), fl1 = floor(g->off[1]);
     float fa = (float)(g->off[0] - fl0), fb = (float)(g->off[1] - fl1);
     float w16[16];
-    rv_cubic_block_weights(fa, fb, w16);
+    rv_cubic_block_weights(fa, fb, 1, w16);
     long nk = g->n[g->k];
     long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
     /* contiguous rows per thread: interleaved ones would share every stencil's cache lines */
@@ -165,7 +164,7 @@ static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *arg
     double fl0 = floor(o0), fl1 = floor(o1);
     float fa = (float)(o0 - fl0), fb = (float)(o1 - fl1);
     float w16[16];
-    rv_cubic_block_weights(fa, fb, w16);
+    rv_cubic_block_weights(fa, fb, 0, w16);
     long nk = g->n[g->k];
     long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
     int cur = 0;

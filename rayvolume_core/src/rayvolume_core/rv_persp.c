@@ -215,7 +215,7 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
     float w16[16];
-    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), w16);
+    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), 1, w16);
     int ok = tri.k == 3;
     long x0 = g->e0[0] + s[0] * (A - 1), x1 = g->e0[0] + s[0] * (A + 2);
     long y0 = g->e0[1] + s[1] * (B - 1), y1 = g->e0[1] + s[1] * (B + 2);
@@ -552,7 +552,7 @@ static void batch_add_sub(rv_job *j, const rv_geo *g, const sub_arg *sa, long m,
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
     float w16[16];
-    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), w16);
+    rv_cubic_block_weights((float)(u[0] - A), (float)(u[1] - B), 0, w16);
     int ok = tri.k == 3;
     const rv_face *fc = &sa->face[face_index(s)];
     if (ok && !fc->empty && A - 1 >= fc->lo[0] && A + 2 <= fc->hi[0] && B - 1 >= fc->lo[1] && B + 2 <= fc->hi[1] &&

@@ -344,7 +344,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     rv_step_lengths(j, cnt, rp, rv, dstep);
     if (cubic)
         for (int i = 0; i < cnt; i++) {
-            cubic_weights_at((float)u0[i], (float)u1[i], w16, i);
+            cubic_weights_at((float)u0[i], (float)u1[i], 0, w16, i);
         }
 
     /* on a voxel plane (x3 a multiple of 3) the far corners have weight 0: four corners do */
@@ -422,7 +422,7 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     /* (a copy of stencil_group per method and kind of group, each unrolled for it) */
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
         int kind = uni[i0 >> 3];
-#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, EX, dnf, wt1, wt2, w16, rpo, corr, dc, cubic ? nocub : NULL, lin)
+#define RV_GROUP(K, CUB, EX) stencil_group(rows, cs, i0, rr, cb, K, CUB, 0, EX, dnf, wt1, wt2, w16, rpo, corr, dc, cubic ? nocub : NULL, lin)
         int redo;
         if (cubic) {
             if (kind == 1) redo = RV_GROUP(1, 1, 0);
