@@ -1,8 +1,8 @@
 /* Cubic shell update of the voxel lattice in shell order, a row at a time: the 4x4 Catmull-Rom
- * block (rv_cubic_block_weights) of the shell lattice around the crossing
- * point, eight voxels of an octant's run of a row at a time (stencil_group in rv_group.h), from the previous shell's rows of that octant gathered
- * once into channel planes (lattice_row), the points across the octant's edges unfolded into
- * them; only the voxels whose crossing is on the octant's edge (single-point stencil) go to the
+ * block (rv_cubic_block_weights) of the shell lattice around the crossing point, eight voxels of an
+ * octant's run of a row at a time (stencil_group in rv_group.h), from the previous shell's rows of
+ * that octant gathered once into channel planes (lattice_row), the points across the octant's
+ * edges unfolded into them; only the voxels whose crossing is on the octant's edge (single-point stencil) go to the
  * caller's general path.  Cubic's block leans one point outward of the voxel, so the slab order
  * of the linear kernel (rv_row.c, rv_slab.c) does not apply.  Built with 256-bit vectors
  * preferred (setup.py): stencil_group works in eight-float registers, and wider loops reading
@@ -257,14 +257,13 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     float dclip[16][RV_ROW];
     if (j->clipped) {
         const double cs_ = j->clip_start, ce = j->clip_end;
-        for (int k = 0; k < 16; k++) {
+        for (int k = 0; k < 16; k++)
             for (int i = 0; i < cnt8; i++) {
                 double rq = (double)rows[rr[i] + (k >> 2)][8 * cs + cb[i] + (k & 3)] + j->rad0;
                 float d = rq >= rp[i < cnt ? i : 0] ? rv_clip_len(rp[i < cnt ? i : 0], rq, cs_, ce)
                                                     : -rv_clip_len(rq, rp[i < cnt ? i : 0], cs_, ce);
                 dclip[k][i] = i < cnt ? corr * d : 0.0f;
             }
-        }
     }
     float (*dc)[RV_ROW] = j->clipped ? dclip : NULL;
     float lin[8][RV_ROW];
