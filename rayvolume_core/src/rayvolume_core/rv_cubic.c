@@ -2,8 +2,8 @@
  * block (rv_cubic_block_weights) of the shell lattice around the crossing point, eight voxels of an
  * octant's run of a row at a time (stencil_group in rv_group.h), from the previous shell's rows of
  * that octant gathered once into channel planes (lattice_row), the points across the octant's
- * edges unfolded into them; only the voxels whose crossing is on the octant's edge (single-point stencil) go to the
- * caller's general path.  Cubic's block leans one point outward of the voxel, so the slab order
+ * edges unfolded into them; only the voxels whose crossing is on the octant's edge (single-point
+ * stencil) go to the caller's general path.  Cubic's block leans one point outward of the voxel, so the slab order
  * of the linear kernel (rv_row.c, rv_slab.c) does not apply.  Built with 256-bit vectors
  * preferred (setup.py): stencil_group works in eight-float registers, and wider loops reading
  * what it stored stall on store forwarding. */
