@@ -83,11 +83,15 @@ RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int
                  const rv_i8 *back, int ia, int ib, rv_v8 v[RV_SOA_PLANES])
 {
     const float *src = rows[rr[i0] + ia] + cb[i0] + ib;
+    /* (unrolled: GCC otherwise keeps v in memory, copies the planes in 16-byte halves, and each
+     * 32-byte read of them stalls on store forwarding: cubic 27%, sub-grid 13-29% slower) */
     if (kind == 1) {
+#pragma GCC unroll 16
         for (int ch = 0; ch < RV_SOA_PLANES; ch++) memcpy(&v[ch], src + ch * cs, sizeof v[ch]);
     } else if (kind == 2) {
         /* one load from a column back, its lanes moved (back[p]: p, or p + 1 for the points
          * that did not fall back; the last one did), not two loads and a select */
+#pragma GCC unroll 16
         for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
             rv_v8 y;
             memcpy(&y, src + ch * cs - 1, sizeof y);
