@@ -273,7 +273,13 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
         if (kind == 1) redo = RV_GROUP(1, 0);
         else if (kind == 2) redo = RV_GROUP(2, 0);
         else redo = RV_GROUP(0, 0);
-        if (redo) RV_GROUP(0, 1);
+        /* thick media (a group in 14 in the bench's cloud): exp where the series would not do,
+         * with the group's own loads (a point-by-point redo cost cubic 10%) */
+        if (redo) {
+            if (kind == 1) RV_GROUP(1, 1);
+            else if (kind == 2) RV_GROUP(2, 1);
+            else RV_GROUP(0, 1);
+        }
 #undef RV_GROUP
     }
 
