@@ -181,10 +181,13 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     for (int i = 0; i < cnt; i++) {
         int32_t y = (int32_t)(c->e0[1] + dy[i]) + 1, z = (int32_t)(c->e0[2] + dz[i]) + 1;
         own[i] = ((xo * py + y) * pz + z) * 8;
-        j->rad[own[i] / 8] = (float)(rv[i] - rad0);
     }
-    /* the points' own cells are read (medium) and written at the end: ask for them now */
-    for (int i = 0; i < cnt; i++) __builtin_prefetch((const float *)j->cells + own[i], 1, 3);
+    /* the points' own cells are read (medium) and written at the end, with their distances: ask
+     * for them now */
+    for (int i = 0; i < cnt; i++) {
+        __builtin_prefetch((const float *)j->cells + own[i], 1, 3);
+        __builtin_prefetch(j->rad + own[i] / 8, 1, 3);
+    }
     /* the block's rows a = A - 1 + ia: those of the points kept must fit the row cache */
     long Rlo = LONG_MAX, Rhi = LONG_MIN;        /* relative to |dx| */
     for (int i = 0; i < cnt; i++)
@@ -295,6 +298,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     for (int i = 0; i < cnt; i++) {
         float *q = cw + own[i];
         for (int ch = 0; ch < 4; ch++) q[ch] = res[ch][i];
+        j->rad[own[i] / 8] = (float)(rv[i] - rad0);
     }
     return nfb;
 }

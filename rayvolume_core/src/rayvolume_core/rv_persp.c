@@ -241,24 +241,31 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
 
 typedef struct {
     rv_geo geo;
-    atomic_ullong *next;     /* per shell: blocks of rows taken from the front (high half) and back */
+    atomic_ullong *next;     /* per shell: rows taken from the front (high half) and back */
 } voxel_arg;
 
 #define RV_ROWS_PER_TAKE 8
 
-/* The next block of a shell's nblocks, or -1 when all are taken.  With two threads one takes
- * from the front and the other from the back, so that each keeps about the same rows from shell
- * to shell (their stencils, the previous shell's rows, stay in its own cache) while the meeting
- * point balances the work. */
-static long take_block(atomic_ullong *st, long nblocks, int back)
+/* The first of the next *k rows of a shell's nrows, or -1 when all are taken: an eighth of the
+ * rows left, from 8 down to 1, so that the last rows (the shell's middle, its longest) go one at a
+ * time and neither thread waits at the barrier for more than a row (blocks of 8 to the end had
+ * cubic waiting 4-5% of its time).  With two threads one takes from the front and the other from
+ * the back, so that each keeps about the same rows from shell to shell (their stencils, the
+ * previous shell's rows, stay in its own cache) while the meeting point balances the work. */
+static long take_rows(atomic_ullong *st, long nrows, int back, long *k)
 {
     unsigned long long cur = atomic_load_explicit(st, memory_order_relaxed);
     for (;;) {
         unsigned long long f = cur >> 32, b = cur & 0xffffffffULL;
-        if ((long)(f + b) >= nblocks) return -1;
-        unsigned long long nxt = back ? cur + 1 : cur + (1ULL << 32);
-        if (atomic_compare_exchange_weak_explicit(st, &cur, nxt, memory_order_relaxed, memory_order_relaxed))
-            return back ? nblocks - 1 - (long)b : (long)f;
+        long rem = nrows - (long)(f + b);
+        if (rem <= 0) return -1;
+        long kk = rem / 8 > 1 ? rem / 8 : 1;
+        if (kk > RV_ROWS_PER_TAKE) kk = RV_ROWS_PER_TAKE;
+        unsigned long long nxt = back ? cur + (unsigned long long)kk : cur + ((unsigned long long)kk << 32);
+        if (atomic_compare_exchange_weak_explicit(st, &cur, nxt, memory_order_relaxed, memory_order_relaxed)) {
+            *k = kk;
+            return back ? nrows - (long)b - kk : (long)f;
+        }
     }
 }
 
@@ -284,14 +291,14 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
         /* Threads take blocks of neighbouring rows as they come free (rows of one block share
          * their stencils' cache lines; a fixed split left one thread waiting up to a fifth of the
-         * time), two threads from either end (take_block). A row's result does not depend on
+         * time), two threads from either end (take_rows). A row's result does not depend on
          * which thread computes it. */
-        const long nblocks = (x1 - x0 + RV_ROWS_PER_TAKE) / RV_ROWS_PER_TAKE;
+        const long nrows = x1 - x0 + 1;
         atomic_ullong *next = &va->next[n - g->nmin];
         for (;;) {
-        long blk = take_block(next, nblocks, nth == 2 && tid == 1);
-        if (blk < 0) break;
-        long d0 = x0 + blk * RV_ROWS_PER_TAKE, d1 = d0 + RV_ROWS_PER_TAKE - 1 < x1 ? d0 + RV_ROWS_PER_TAKE - 1 : x1;
+        long kk, r0 = take_rows(next, nrows, nth == 2 && tid == 1, &kk);
+        if (r0 < 0) break;
+        long d0 = x0 + r0, d1 = d0 + kk - 1;
         for (long dx = d0; dx <= d1; dx++) {
             long rem = n - labs(dx);
             long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
