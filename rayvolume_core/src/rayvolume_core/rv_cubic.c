@@ -271,18 +271,13 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     float (*dc)[RV_ROW] = j->clipped ? dclip : NULL;
     float lin[8][RV_ROW];
     for (int i0 = 0; i0 < cnt8; i0 += 8) {
-        int kind = uni[i0 >> 3], redo;
+        const int kind = uni[i0 >> 3];
 #define RV_GROUP(K, EX) stencil_group(rows, cs, i0, rr, cb, K, 1, 1, EX, dnf, wt1, wt2, w16, rpo, corr, dc, nocub, lin)
-        if (kind == 1) redo = RV_GROUP(1, 0);
-        else if (kind == 2) redo = RV_GROUP(2, 0);
-        else redo = RV_GROUP(0, 0);
-        /* thick media (a group in 14 in the bench's cloud): exp where the series would not do,
-         * with the group's own loads (a point-by-point redo cost cubic 10%) */
-        if (redo) {
-            if (kind == 1) RV_GROUP(1, 1);
-            else if (kind == 2) RV_GROUP(2, 1);
-            else RV_GROUP(0, 1);
-        }
+#define RV_GROUP_OF_KIND(EX) (kind == 1 ? RV_GROUP(1, EX) : (kind == 2 ? RV_GROUP(2, EX) : RV_GROUP(0, EX)))
+        /* thick media (a group in 14 in the bench's cloud): redone with exp where the series
+         * would not do, with the group's own loads (a point-by-point redo cost cubic 10%) */
+        if (RV_GROUP_OF_KIND(0)) RV_GROUP_OF_KIND(1);
+#undef RV_GROUP_OF_KIND
 #undef RV_GROUP
     }
 
