@@ -60,9 +60,11 @@ static inline const rv_cell *lattice(const rv_job *j, const rv_ortho_geo *g, con
     return inside ? &j->cells[i] : NULL;
 }
 
-/* Interpolate the previous slice at (A + fa, B + fb). */
+/* Interpolate the previous slice at (A + fa, B + fb); cubic: block weights w16
+ * (rv_cubic_block_weights, corners as it was given). */
 static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *prev, long A, long B, float fa,
-                        float fb, long kk, float val[4], float *phi, float psi[3], const float w16[16])
+                        float fb, long kk, float val[4], float *phi, float psi[3], const float w16[16],
+                        int corners)
 {
     float lo[4] = {FLT_MAX, FLT_MAX, FLT_MAX, FLT_MAX}, hi[4] = {0, 0, 0, 0};
     const float bw[4] = {(1 - fa) * (1 - fb), fa * (1 - fb), (1 - fa) * fb, fa * fb};
@@ -101,7 +103,8 @@ static void interpolate(const rv_job *j, const rv_ortho_geo *g, const rv_cell *p
     float cub[4] = {0, 0, 0, 0};
     for (int ia = 0; ia < 4; ia++)
         for (int ib = 0; ib < 4; ib++) {
-            float w = w16[4 * ia + ib];   /* (the sub-grid's corners weigh 0) */
+            if (!corners && rv_cubic_corner(ia, ib)) continue;
+            float w = w16[4 * ia + ib];
             const rv_cell *c = lattice(j, g, prev, A - 1 + ia, B - 1 + ib, kk);
             /* relative to the bilinear value: values close together lose less to rounding */
             if (c) {
@@ -136,7 +139,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 int inside;
                 rv_cell *out = &j->cells[cell_at(j, g, a, b, kk, &inside)];
                 float val[4], phi, psi[3];
-                interpolate(j, g, NULL, a + (long)fl0, b + (long)fl1, fa, fb, kk - g->sg, val, &phi, psi, w16);
+                interpolate(j, g, NULL, a + (long)fl0, b + (long)fl1, fa, fb, kk - g->sg, val, &phi, psi, w16, 1);
                 float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                                0.5f * (psi[2] + out->psi[2])};
                 rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
@@ -182,7 +185,7 @@ static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *arg
                 x[g->k] = (double)kk;
                 rv_sample_medium(j, x, &out->phi, out->psi);
                 float val[4] = {0, 0, 0, 1}, phi = 0.0f, psi[3] = {0, 0, 0};
-                if (prev) interpolate(j, g, prev, A + (long)fl0, B + (long)fl1, fa, fb, 0, val, &phi, psi, w16);
+                if (prev) interpolate(j, g, prev, A + (long)fl0, B + (long)fl1, fa, fb, 0, val, &phi, psi, w16, 0);
                 float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                                0.5f * (psi[2] + out->psi[2])};
                 rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);

@@ -440,7 +440,7 @@ typedef struct {
 struct rv_sub_arg {
     rv_geo geo;
     rv_face face[8];
-    atomic_long claims;      /* two threads: rows claimed, over all shells (sub_task) */
+    atomic_ullong *next;     /* two threads, per shell: rows taken from the front and back (take_rows) */
 };
 
 static inline int face_index(const int s[3])
@@ -602,6 +602,17 @@ static inline long row_points(const rv_face *fc, long M, long a)
     return b1 >= b0 ? b1 - b0 + 1 : 0;
 }
 
+/* The output voxel at sub-lattice point (a, b, c) of octant fs, or -1: a voxel is written once,
+ * from the octant that owns it (+ on zero axes). */
+static inline long sub_voxel(const rv_job *j, const rv_geo *g, const int fs[3], long a, long b, long c)
+{
+    if (a % 3 || b % 3 || c % 3 || (a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))
+        return -1;
+    long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
+    if (x < 0 || y < 0 || z < 0 || x >= j->nx || y >= j->ny || z >= j->nz) return -1;
+    return ((long)x * j->ny + y) * j->nz + z;
+}
+
 /* Row a of face fi of shell m (sub-lattice coordinates summing to 3 m): the row kernel where it
  * applies, then the general path for the points it hands back; else the general path, or the
  * exact one on the first shells. */
@@ -628,16 +639,8 @@ static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *
         long nfb = rv_subrow_run(j, &rc, b0, b1, fb);
         for (long q = 0; q < nfb; q++) {
             long b = fb[q], c = M - a - b;
-            long outv = -1;
-            if (!(a % 3 || b % 3 || c % 3) &&
-                !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
-                long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3,
-                     z = g->e0[2] + fs[2] * c / 3;
-                if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
-                    outv = ((long)x * j->ny + y) * j->nz + z;
-            }
             batch_add_sub(j, g, sa, m, fs, a, b, c, &row_cells[b - fc->lo[1]], &row_rad[b - fc->lo[1]],
-                          outv, bt);
+                          sub_voxel(j, g, fs, a, b, c), bt);
             if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
         }
         rv_batch_run(j, bt);
@@ -647,14 +650,7 @@ static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *
     for (long b = b0; b <= b1; b++) {
         long c = M - a - b;
         rv_cell *out = &row_cells[b - fc->lo[1]];
-        long outv = -1;
-        /* a voxel: written once, from the octant that owns it (+ on zero axes) */
-        if (!(a % 3 || b % 3 || c % 3) &&
-            !((a == 0 && fs[0] < 0) || (b == 0 && fs[1] < 0) || (c == 0 && fs[2] < 0))) {
-            long x = g->e0[0] + fs[0] * a / 3, y = g->e0[1] + fs[1] * b / 3, z = g->e0[2] + fs[2] * c / 3;
-            if (x >= 0 && y >= 0 && z >= 0 && x < j->nx && y < j->ny && z < j->nz)
-                outv = ((long)x * j->ny + y) * j->nz + z;
-        }
+        const long outv = sub_voxel(j, g, fs, a, b, c);
         if (m > RV_EXACT_SUBSHELLS) {
             batch_add_sub(j, g, sa, m, fs, a, b, c, out, &row_rad[b - fc->lo[1]], outv, bt);
             if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
@@ -706,7 +702,6 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         free(fb);
         fb = NULL;
     }
-    long base = 0;
     for (long m = g->nmin; m <= g->nmax; m++) {
         const long M = 3 * m;
         const int par = (int)(m & 1);
@@ -729,20 +724,19 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         int fi;
         long a;
         if (nth == 2) {
-            /* Two threads take rows from the two ends of the shell's list, one claim at a time,
-             * until they meet: each keeps a contiguous run of rows (neighbouring rows share their
-             * stencils' rows, kept in its row planes), and neither waits for the other longer
-             * than a row at the barrier, however the rows' costs differ or a core is slowed.  The
-             * claims never reset: each shell takes rows + 2 of them (a last, failed one each).
-             * Rows are independent within a shell: results do not depend on who takes which. */
-            long front = 0, back = rows - 1;
-            for (;;) {
-                long c = atomic_fetch_add_explicit(&sa->claims, 1, memory_order_relaxed) - base;
-                if (c >= rows) break;
-                sub_row_at(prefix, first_a, tid == 0 ? front++ : back--, &fi, &a);
-                sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
-            }
-            base += rows + 2;
+            /* Two threads take rows from the two ends of the shell's list until they meet
+             * (take_rows), each going on in the direction it takes them in: each keeps a
+             * contiguous run of rows (neighbouring rows share their stencils' rows, kept in its
+             * row planes), and neither waits for the other longer than a row at the barrier,
+             * however the rows' costs differ or a core is slowed.  Rows are independent within a
+             * shell: results do not depend on who takes which. */
+            atomic_ullong *next = &sa->next[m - g->nmin];
+            long r0, k;
+            while ((r0 = take_rows(next, rows, tid == 1, &k)) >= 0)
+                for (long q = 0; q < k; q++) {
+                    sub_row_at(prefix, first_a, tid == 0 ? r0 + q : r0 + k - 1 - q, &fi, &a);
+                    sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
+                }
         } else {
             /* contiguous runs of rows with equal numbers of points */
             long total = 0, acc = 0;
@@ -782,9 +776,10 @@ int rv_persp_subgrid(rv_job *j)
 {
     sub_arg sa;
     memset(&sa, 0, sizeof sa);
-    atomic_init(&sa.claims, 0);
     geo_init(j, &sa.geo);
     sa.geo.sub = 3;
+    sa.next = calloc((size_t)(sa.geo.nmax - sa.geo.nmin + 1), sizeof *sa.next);
+    if (!sa.next) return -1;
     size_t need = 0;
     for (int fi = 0; fi < 8; fi++) {
         face_init(j, &sa.geo, fi, &sa.face[fi]);
@@ -827,5 +822,6 @@ int rv_persp_subgrid(rv_job *j)
     }
     if (cached) pthread_mutex_unlock(&face_cache.lock);
     else free(block);
+    free(sa.next);
     return rc;
 }
