@@ -1,17 +1,20 @@
 """Ray-volume fog for Eevee: volumes + camera -> ray-volume images -> generated node trees.
 
 Works as a Blender extension (bl_ext.<repo>.rayvolume) and as a plain package (`import addon`).
+The Blender layer is imported by register(), not here, so that `import addon.logic` needs no bpy.
 """
-from .blender import compare_cycles, handlers, lights_panel, lights_props, operators, panel, props
 
-_MODULES = (props, lights_props, operators, compare_cycles, panel, lights_panel, handlers)
+
+def _modules():
+    from .blender import compare_cycles, handlers, lights_panel, lights_props, operators, panel, props
+    return (props, lights_props, operators, compare_cycles, panel, lights_panel, handlers)
 
 
 def register():
-    for m in _MODULES:
+    for m in _modules():
         m.register()
 
 
 def unregister():
-    for m in reversed(_MODULES):
+    for m in reversed(_modules()):
         m.unregister()

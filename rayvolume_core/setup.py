@@ -1,46 +1,41 @@
-# The extension is declared here because pyproject.toml cannot say py_limited_api.
-import glob
+# The extension is declared here because pyproject.toml cannot say py_limited_api.  Its objects
+# are compiled by build_config.units (per-file flags, the kernels once per x86-64 level) through
+# the compiler's public compile(); the link is setuptools' own.
 import os
 import platform
+import sys
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-# Kernels built on stencil_group (rv_group.h) work in eight-float registers; where the compiler
-# widens their other loops to 16 floats, those loads of what the groups stored stall on store
-# forwarding (cubic 7%, the sub-grid 2-6% slower).  The linear row kernel gains from 16.
-NARROW_VECTORS = {"rv_cubic.c", "rv_subrow.c"}
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import build_config  # noqa: E402
+
+SRC = os.path.join("src", "rayvolume_core")
 
 
 class BuildExt(build_ext):
-    def build_extensions(self):
-        compile_one = getattr(self.compiler, "_compile", None)
+    def build_extension(self, ext):
         x86 = platform.machine().lower() in ("x86_64", "amd64")
-        if self.compiler.compiler_type == "unix" and x86 and compile_one is not None:
-            def _compile(obj, src, ext, cc_args, extra_postargs, pp_opts):
-                if os.path.basename(src) in NARROW_VECTORS:
-                    extra_postargs = list(extra_postargs) + ["-mprefer-vector-width=256"]
-                return compile_one(obj, src, ext, cc_args, extra_postargs, pp_opts)
+        objects = []
+        for tag, srcs, macros, flags in build_config.units(SRC, x86, windows=sys.platform == "win32"):
+            objects += self.compiler.compile(srcs, output_dir=os.path.join(self.build_temp, tag),
+                                             macros=ext.define_macros + macros, include_dirs=ext.include_dirs,
+                                             extra_postargs=flags, depends=ext.depends)
+        ext.sources = []
+        ext.extra_objects = objects
+        super().build_extension(ext)
 
-            self.compiler._compile = _compile
-        super().build_extensions()
 
-
-src = os.path.join("src", "rayvolume_core")
 setup(
     ext_modules=[
         Extension(
             "rayvolume_core._core",
-            sources=sorted(glob.glob(os.path.join(src, "*.c"))),
-            depends=sorted(glob.glob(os.path.join(src, "*.h"))),
-            define_macros=[("Py_LIMITED_API", "0x030B0000")],
+            sources=build_config.sources(SRC),
+            depends=build_config.sources(SRC) + build_config.headers(SRC),
+            define_macros=[build_config.LIMITED_API],
             py_limited_api=True,
-            # -std=c11 turns off GCC's fusing of a * b + c into one FMA instruction (fp_contract, which
-            # clang does by default): asked for, it is 3-10% faster, and rounds once instead of twice
-            extra_compile_args=["-std=c11", "-O3", "-ffp-contract=fast", "-fno-math-errno", "-fno-trapping-math",
-                                "-Wall", "-Wextra",
-                                "-Wno-unused-parameter", "-pthread", "-D_GNU_SOURCE"],
-            extra_link_args=["-pthread"],
+            extra_link_args=[] if sys.platform == "win32" else ["-pthread"],
         )
     ],
     cmdclass={"build_ext": BuildExt},

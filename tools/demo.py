@@ -129,7 +129,7 @@ def render_still(scene, engine, frame, size, path):
 
 
 def configure_cycles_reference(scene, samples):
-    """Cycles as ground truth for emission-absorption (METHOD.md s.4): CPU, biased ray marching."""
+    """Cycles as ground truth for emission-absorption (docs/method.md s.4): CPU, biased ray marching."""
     c = scene.cycles
     c.device, c.samples = "CPU", samples
     c.use_denoising, c.use_adaptive_sampling = False, False

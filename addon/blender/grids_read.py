@@ -11,11 +11,17 @@ import tempfile
 import bpy
 import numpy as np
 
-from ..logic import vdb_io
+from ..logic import camera_math, vdb_io
 
 
 class GridReadError(Exception):
     pass
+
+
+def density_scale(obj, depsgraph):
+    """The factor Blender's renderers put on this volume's coefficients for its object's scale."""
+    return camera_math.density_scale(obj.evaluated_get(depsgraph).matrix_world,
+                                     obj.data.render.space == "OBJECT")
 
 
 # Where Blender's renderers put a grid's voxel (i, j, k), in index space: at the integer index

@@ -11,20 +11,15 @@ import time
 
 import numpy as np
 
-from ..logic import camera_math, joint_grid, overlap
-from . import material_read, names, volume_update
+from ..logic import camera_math, joint_grid, overlap, slices
+from . import names, volume_update
 
 _joint_cache = {}   # anchor name -> (media key, JointFrame, extinction, emission) (runtime only)
 
 
 def _member_inputs(scene, depsgraph, obj, camera):
     """-> (inputs key, desc, warnings, data key) of one member; VolumeError names it."""
-    mat = volume_update.volume_material(obj)
-    if mat is None:
-        raise volume_update.VolumeError(f"{obj.name}: the volume has no material")
-    desc, warn0 = material_read.describe(mat, "CYCLES")
-    if desc is None:
-        raise volume_update.VolumeError(f"{obj.name}: " + "; ".join(warn0))
+    desc, warn0 = volume_update.material_description(obj, depsgraph)
     data_key = volume_update._data_key(obj, depsgraph)
     key = volume_update.inputs_key(scene, depsgraph, obj, camera, desc, data_key)
     return key, desc, warn0, data_key
@@ -56,9 +51,8 @@ def plan(scene, depsgraph, volumes):
         ok.append(v)
     groups = overlap.groups(boxes) if ok else []
     if scene.rayvolume.overlap_method == "SLICES":
-        from . import volume_slices
         size = [float(np.prod(s)) * abs(float(np.linalg.det(m[:3, :3]))) for s, m in boxes]
-        groups = [volume_slices.choose_host(g, [size[i] for i in g]) for g in groups]
+        groups = [slices.choose_host(g, [size[i] for i in g]) for g in groups]
     return [[ok[i] for i in g] for g in groups] + alone
 
 

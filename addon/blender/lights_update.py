@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..logic import camera_math, core_call, lighting, material_eval
+from . import grids_read
 
 light_build_count = 0   # number of light transmittance builds so far (tests and diagnostics)
 _media = {}             # volume name -> (key, media dict from material_eval.evaluate_media)
@@ -112,11 +113,11 @@ def remember_media(name, k, media):
     _media[name] = (k, media)
 
 
-def _media_for(obj, desc, data, data_key):
-    k = (data_key, json.dumps(desc, sort_keys=True))
+def _media_for(obj, desc, data, data_key, density):
+    k = (data_key, json.dumps(desc, sort_keys=True), density)
     hit = _media.get(obj.name)
     if hit is None or hit[0] != k:
-        hit = (k, material_eval.evaluate_media(desc, data["grids"], data["shape"]))
+        hit = (k, material_eval.evaluate_media(desc, data["grids"], data["shape"], density_scale=density))
         _media[obj.name] = hit
     return hit[1], k
 
@@ -153,7 +154,7 @@ def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, 
     if not obj.rayvolume.use_lighting:
         return emi, False
     lights, warn = scene_lights(scene, depsgraph)
-    media, mkey = _media_for(obj, desc, data, data_key)
+    media, mkey = _media_for(obj, desc, data, data_key, grids_read.density_scale(obj, depsgraph))
     sca = media["scattering"]
     smax = media.get("scattering_max")
     if smax is None:

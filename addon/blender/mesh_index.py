@@ -8,35 +8,23 @@ Object attributes and applies them to the mesh's object-space `position` attribu
 stay small. Objects without the properties (a mesh that got the material after setup) fall back
 to the world-position path in the same group. remove() deletes every property added here.
 """
-import hashlib
-
 import numpy as np
 
 from ..logic import camera_math
-from . import names
+from . import names, wrap_materials
 
-PREFIX = "rv_ix_"
+PREFIX = names.MESH_MAP_PREFIX
+keys = names.mesh_map_keys
 _last_a2o = {}      # volume name -> its array -> object 4x4 of the last build (runtime only)
-
-
-def keys(volume_name):
-    """Custom property names (rows 0-2, offset) for one volume; a hash keeps them plain names."""
-    h = hashlib.md5(volume_name.encode("utf-8")).hexdigest()[:10]
-    return tuple(f"{PREFIX}{h}_{s}" for s in ("r0", "r1", "r2", "off"))
 
 
 def _users(scene, composite):
     for o in scene.objects:
         if o.type != "MESH" or names.tagged(o):
             continue
-        for slot in o.material_slots:
-            m = slot.material
-            if m is None or m.node_tree is None:
-                continue
-            grp = m.node_tree.nodes.get(names.PREFIX + "composite")
-            if grp is not None and grp.node_tree is composite:
-                yield o
-                break
+        if any(slot.material is not None and wrap_materials.uses(slot.material, composite)
+               for slot in o.material_slots):
+            yield o
 
 
 def update(scene, depsgraph, volume_obj, composite, a2o=None):

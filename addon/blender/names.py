@@ -1,4 +1,6 @@
 """Names and tags of everything the add-on creates, so remove() finds exactly its own."""
+import hashlib
+
 PREFIX = "RV_"
 # Custom property on our datablocks / nodes (value: format version).  Not "rayvolume": before
 # Blender 5.0 the registered Object.rayvolume settings live in the same ID-property dictionary,
@@ -8,8 +10,9 @@ WRAP_KEY = "rayvolume_wrap"  # custom property on a user material we wrapped: ho
 SOURCE_KEY = "rayvolume_source"  # on our hull object: name of the Volume object it stands for
 MEMBERS_KEY = "rayvolume_members"  # on a joint hull: JSON list of its overlap group's volumes
 COLLECTION = PREFIX + "rayvolume"
+COMPOSITE_TRANSPARENCY = "Transparency"  # composite group output: the transparency to add back (wrap_materials)
 
-NODE_VERSION = 6             # bump when the generated node trees change shape
+NODE_VERSION = 7             # bump when the generated node trees change shape
 
 
 def tagged(idblock):
@@ -23,3 +26,14 @@ def tag(idblock, version=NODE_VERSION):
 
 def per_volume(kind, volume_object_name):
     return f"{PREFIX}{kind}_{volume_object_name}"
+
+
+MESH_MAP_PREFIX = "rv_ix_"
+
+
+def mesh_map_keys(volume_name):
+    """Custom property names (rows 0-2, offset) of a mesh's object -> index map for one volume
+    (mesh_index.py); a hash keeps them plain names."""
+    h = hashlib.md5(volume_name.encode("utf-8")).hexdigest()[:10]
+    return tuple(f"{MESH_MAP_PREFIX}{h}_{s}" for s in ("r0", "r1", "r2", "off"))
+

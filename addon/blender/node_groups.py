@@ -3,7 +3,7 @@
 - sampler group (one per volume: it holds that volume's atlas image): array index -> C, t
   Closest fetches at texel centres, bilinear weights in the tree, two slices lerped (seam-free,
   see logic/atlas.py, whose `sample()` is this tree's numpy twin).
-- composite group (one per volume): a surface shader -> formula (3) of METHOD.md:
+- composite group (one per volume): a surface shader -> formula (3) of docs/method.md:
   C (1 - t_p) + t * shader, with the surface's own transmittance t_p kept; it maps the
   shading point to array index through the volume's object space.
 The per-frame values (grid size, atlas layout, object -> index map) are Value / socket defaults,
@@ -12,7 +12,7 @@ updated in place by `set_sampler_constants`, so Eevee never recompiles shaders f
 import bpy
 
 from ..logic import atlas as atlas_logic
-from . import names
+from . import composite_rgb, names
 from .node_wiring import Wiring
 
 
@@ -42,6 +42,7 @@ def eevee_only_outputs(w, shader):
 
 CONSTANTS = ("nx", "ny", "nz", "cols", "width", "height")
 RGB_OUTPUT = "Transmittance RGB"   # sampler output, only in the coloured-absorption variant
+TRANSPARENCY_OUTPUT = names.COMPOSITE_TRANSPARENCY
 HULL_INDEX_ATTRIBUTE = "rv_index"
 
 
@@ -174,10 +175,9 @@ def _index_from_object_space(w, volume_object):
     fallback = w.combine(*rows)
     # Precise path (mesh_index.py): the mesh's own object-space position and its own float64-made
     # map, read from Object attributes; used wherever the object carries the map.
-    from . import mesh_index
     pos = w.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="position")
     attrs = [w.node("ShaderNodeAttribute", name=f"RV_mesh_{s}", attribute_type="OBJECT", attribute_name=k)
-             for s, k in zip(("r0", "r1", "r2", "off"), mesh_index.keys(volume_object.name))]
+             for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(volume_object.name))]
     precise = w.vmath("ADD", w.combine(*(w.vmath("DOT_PRODUCT", a.outputs["Vector"], pos.outputs["Vector"])
                                          for a in attrs[:3])), attrs[3].outputs["Vector"])
     has_map = w.math("GREATER_THAN", w.vmath("LENGTH", attrs[0].outputs["Vector"]), 0.0)
@@ -242,6 +242,7 @@ def composite_frame(group, sampler, volume_object):
     s = iface.new_socket("Surface Transmittance", in_out="INPUT", socket_type="NodeSocketFloat")
     s.default_value, s.min_value, s.max_value = 0.0, 0.0, 1.0
     iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    iface.new_socket(TRANSPARENCY_OUTPUT, in_out="OUTPUT", socket_type="NodeSocketFloat")
     w = Wiring(group)
     gin = w.node("NodeGroupInput")
     gout = w.node("NodeGroupOutput")
@@ -272,30 +273,29 @@ def _build_composite(group, sampler, volume_object):
     w.feed(mix.inputs["Fac"], t)
     w.feed(mix.inputs[1], black.outputs[0])
     w.feed(mix.inputs[2], gin.outputs["Shader"])
-    # The mix scaled the surface's transparency by t as well; give back (1 - t) t_p of it.
-    tr = w.node("ShaderNodeBsdfTransparent")
-    w.feed(tr.inputs["Color"], w.combine(*(w.math("MULTIPLY", w.math("SUBTRACT", 1.0, t), tp),) * 3))
     add1 = w.node("ShaderNodeAddShader")
     w.feed(add1.inputs[0], em.outputs[0])
     w.feed(add1.inputs[1], mix.outputs[0])
-    add2 = w.node("ShaderNodeAddShader")
-    w.feed(add2.inputs[0], add1.outputs[0])
-    w.feed(add2.inputs[1], tr.outputs[0])
-    w.feed(gout.inputs["Shader"], add2.outputs[0])
+    w.feed(gout.inputs["Shader"], add1.outputs[0])
+    # The mix scaled the surface's transparency by t as well; (1 - t) t_p of it is given back by
+    # a Transparent BSDF that wrap_materials adds only to translucent surfaces (see there).
+    w.feed(gout.inputs[TRANSPARENCY_OUTPUT], w.math("MULTIPLY", w.math("SUBTRACT", 1.0, t), tp))
+
+
+def _build_composite_rgb(group, sampler, volume_object):
+    w, gin, gout, samp = composite_frame(group, sampler, volume_object)
+    composite_rgb.build(w, gin, gout, samp.outputs["Color"], samp.outputs[RGB_OUTPUT])
 
 
 def composite_group(volume_object, sampler):
     """The grey composite, or the per-channel one when the sampler carries RGB transmittance."""
     rgb = RGB_OUTPUT in sampler.interface.items_tree
-    if rgb:
-        from . import composite_rgb
     g = _get_or_create(names.per_volume("composite", volume_object.name),
-                       composite_rgb.build if rgb else _build_composite, sampler, volume_object,
+                       _build_composite_rgb if rgb else _build_composite, sampler, volume_object,
                        variant="rgb" if rgb else "")
     g.nodes["RV_sampler"].node_tree = sampler
     g.nodes["RV_coords"].object = volume_object
-    from . import mesh_index
-    for s, k in zip(("r0", "r1", "r2", "off"), mesh_index.keys(volume_object.name)):
+    for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(volume_object.name)):
         g.nodes[f"RV_mesh_{s}"].attribute_name = k      # the volume may have been renamed
     return g
 

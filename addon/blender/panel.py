@@ -1,7 +1,7 @@
 """Properties editor panel (Render tab): settings, Setup / Bake / Remove, last build times."""
 import bpy
 
-from . import scene_setup
+from . import names, scene_setup
 
 
 class RAYVOLUME_PT_main(bpy.types.Panel):
@@ -36,8 +36,30 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
             row.operator("rayvolume.compare_cycles")
             if s.compare_psnr > 0.0:
                 row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
+            for note in render_cost_notes(context.scene):
+                box.label(text=note, icon="INFO")
         for e in scene_setup.last_errors:
             col.label(text=e, icon="ERROR")
+
+
+def render_cost_notes(scene):
+    """The user's own settings that make Eevee slow with the ray-volume set up (docs/render-cost.md).
+    The hull has to be a blended surface, and Eevee updates its shadow maps once more per sample
+    for blended surfaces; a transparent surface with Transparent Shadows has its shadow re-rendered
+    every sample, through the fog compositing once wrapped (opaque ones are wrapped opaque)."""
+    if not scene.eevee.use_shadows:
+        return []
+    notes = []
+    world = scene.world
+    if world is not None and world.use_sun_shadow and world.sun_threshold > 0.0:
+        notes.append("Slow: the world's sun shadow (World > Settings > Sun) is updated twice per sample "
+                     "with the hull; turn it off if the world has no sun")
+    for mat in bpy.data.materials:
+        if mat.use_transparent_shadow and mat.node_tree is not None \
+                and mat.node_tree.nodes.get(names.PREFIX + "transparent") is not None:
+            notes.append(f"Slow: '{mat.name}' has Transparent Shadows (Material > Settings): its shadow "
+                         "is re-rendered every sample")
+    return notes
 
 
 class RAYVOLUME_PT_object(bpy.types.Panel):

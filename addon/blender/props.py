@@ -6,6 +6,10 @@ INTERPOLATIONS = [("LINEAR", "Linear", "Linear interpolation on the previous she
                   ("CUBIC", "Cubic", "Cubic interpolation with a limiter (less light diffusion)")]
 
 
+SCALE_HELP = ("Voxels per axis of the ray-volume, relative to the grid: below 1 a coarser build (0.5 builds "
+              "1/8 of the voxels); 2 or 3 a finer one, for volumes whose voxels cover several pixels")
+
+
 def _subgrid_ok(self, context):
     # The core accepts 1 or 3 only; snap 2 to 3 rather than fail later in a handler.
     if self.subgrid == 2:
@@ -18,8 +22,8 @@ class RV_PG_volume_settings(bpy.types.PropertyGroup):
                           description="Build a ray-volume for this Volume object")
     interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
-    resolution_scale: FloatProperty(name="Resolution Scale", min=0.1, max=1.0, soft_min=0.25, default=1.0,
-                                    description="Voxels per axis of the ray-volume, relative to the grid")
+    resolution_scale: FloatProperty(name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0,
+                                    default=1.0, description=SCALE_HELP)
     use_lighting: BoolProperty(name="Lit by Scene Lights", default=True,
                                description="Single scattering from the scene's lights and world, and the "
                                            "dominant sun's shadow on meshes (blender/lights_update.py)")
@@ -35,13 +39,13 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
                          description="1, or 3 for the paper's 3x denser shell lattice")
     resolution_scale: FloatProperty(
-        name="Resolution Scale", min=0.1, max=1.0, soft_min=0.25, default=1.0,
-        description="Build the ray-volume on a coarser grid (voxels per axis x this): 0.5 builds 1/8 of the voxels")
+        name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0, default=1.0,
+        description=SCALE_HELP)
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
     # Slices by default: measured against Cycles they beat the joint ray-volume on both overlap test
     # scenes (46.5 / 52.0 dB against 43.5 / 48.1) at a twentieth of its frame time; the joint grid
-    # is what a bake needs (README, "Several volumes, volumes in volumes").
+    # is what a bake needs (docs/overlap.md).
     overlap_method: EnumProperty(name="Overlapping Volumes", default="SLICES", items=[
         ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
         ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other"),

@@ -50,7 +50,7 @@ def _hull(scene, obj, sampler):
     if mat.get(names.TAG) != names.NODE_VERSION or len(mat.node_tree.nodes) < 4 \
             or mat.get(node_groups.VARIANT_KEY, "") != variant:
         node_groups.build_hull_tree(mat, sampler)
-    # BLENDED with back faces: the far side of the hull carries C(z_e) and t(z_e) (METHOD.md 4).
+    # BLENDED with back faces: the far side of the hull carries C(z_e) and t(z_e) (docs/method.md 3-4).
     mat.surface_render_method = "BLENDED"
     mat.use_backface_culling = False
     mat.show_transparent_back = True
@@ -88,12 +88,8 @@ def _wrap_meshes(scene, obj, composite, corners_object, reports):
             mat = slot.material
             if mat is None or names.tagged(mat):
                 continue
-            if wrap_materials.is_wrapped(mat):
-                grp = mat.node_tree.nodes.get(names.PREFIX + "composite") if mat.node_tree else None
-                if grp is not None and grp.node_tree is not composite:
-                    reports.append(("WARNING", f"{o.name}: material '{mat.name}' is already composited "
-                                               "with another volume; only that one is shown on it"))
-                continue
+            if wrap_materials.is_stale(mat):    # wrapped by an older version: wrap it anew
+                wrap_materials.unwrap(mat)
             ok, warn = wrap_materials.wrap_surface(mat, composite)
             if warn:
                 reports.append(("WARNING", f"{o.name}: {warn}"))
@@ -159,7 +155,7 @@ def setup(scene, depsgraph):
         for x in guest_stats:
             reports.extend(("WARNING", w) for w in (x or {}).get("warnings", []))
         for member in group:
-            wrap_materials.hide_from_eevee(volume_update.volume_material(member))
+            wrap_materials.hide_from_eevee(volume_update.volume_material(member, depsgraph))
         _wrap_meshes(scene, obj, composite, st["corners"], reports)
         mesh_index.update(scene, depsgraph, obj, composite)
         shadows.setup(scene, obj, composite, st["corners"], hull, reports)
@@ -199,9 +195,8 @@ def _drop_stale(scene, anchors, guests):
             continue
         composite = bpy.data.node_groups.get(names.per_volume("composite", src))
         for mat in bpy.data.materials:
-            grp = mat.node_tree.nodes.get(names.PREFIX + "composite") if mat.node_tree else None
-            if wrap_materials.is_wrapped(mat) and grp is not None and grp.node_tree is composite:
-                wrap_materials.unwrap(mat)
+            if composite is not None:
+                wrap_materials.detach(mat, composite)
         _remove_volume(src)
     for o in [o for o in bpy.data.objects if names.tagged(o) and volume_slices.GUEST_KEY in o]:
         if o[volume_slices.GUEST_KEY] not in guests:

@@ -101,7 +101,9 @@ def setup(scene, obj, composite, corners_object, hull, reports):
             continue
         for slot in o.material_slots:
             mat = slot.material
-            if mat is None or names.tagged(mat) or wrap_materials.is_wrapped(mat):
+            if mat is not None and wrap_materials.is_stale(mat):
+                wrap_materials.unwrap(mat)
+            if mat is None or names.tagged(mat):
                 continue
             ok, warn = wrap_materials.wrap_surface(mat, composite)
             if warn:

@@ -1,6 +1,6 @@
 """Overlapping volumes by the paper's scheme (overlap_method SLICES): the group's host keeps its
 own ray-volume, every other member (a guest) is drawn as view-aligned translucent slices inside it
-(logic/slices.py, formula (3) of METHOD.md).
+(logic/slices.py, formula (3) of docs/method.md).
 
 Per guest, made at Set Up (tagged, named RV_<kind>_<guest>): a "medium" atlas (the guest's
 emission psi in RGB, its extinction as 1 - phi / S in alpha, same layout and seam-free sampler as
@@ -24,7 +24,7 @@ import bpy
 import numpy as np
 
 from ..logic import atlas, camera_math, material_eval, slices
-from . import mesh_index, names, node_groups, volume_update
+from . import joint_volumes, mesh_index, names, node_groups, volume_update
 from .node_wiring import Wiring
 
 GUESTS_KEY = "rayvolume_guests"     # on a host's hull: JSON list of the guests drawn as slices
@@ -46,12 +46,6 @@ def forget(name=None):
             d.clear()
         else:
             d.pop(name, None)
-
-
-def choose_host(group, sizes):
-    """-> the group reordered host first: the largest box in world volume (ties: the first)."""
-    i = int(np.argmax(np.asarray(sizes, dtype=np.float64) * (1.0 - 1e-12 * np.arange(len(sizes)))))
-    return [group[i]] + [g for j, g in enumerate(group) if j != i]
 
 
 def mark_guests(hull, guests):
@@ -228,7 +222,6 @@ def geometry(host_a2w, host_shape, guest_a2w, guest_shape, cam_matrix, orthograp
 def update(scene, depsgraph, host, guest, force=False):
     """Regenerate one guest's slices from the camera (and its medium atlas if its data changed).
     -> stats dict, or None when nothing changed."""
-    from . import joint_volumes
     name = names.per_volume("slices", guest.name)
     ob = bpy.data.objects.get(name)
     image = bpy.data.images.get(names.per_volume("medium", guest.name))

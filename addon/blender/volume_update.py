@@ -52,11 +52,14 @@ def _pixel_buffer(image_name, layout):
     return buf[:n].reshape(layout.height, layout.width, 4)
 
 
-def volume_material(obj):
-    mats = [s.material for s in obj.material_slots if s.material is not None]
-    if not mats and obj.data.materials:
-        mats = [m for m in obj.data.materials if m is not None]
-    return mats[0] if mats else None
+def volume_material(obj, depsgraph=None):
+    """The material Blender renders the volume with: with a depsgraph, the evaluated object's, since
+    geometry nodes make a volume of their own that has only the materials they set (Set Material)."""
+    src = obj if depsgraph is None else obj.evaluated_get(depsgraph)
+    mats = [s.material for s in src.material_slots if s.material is not None]
+    if not mats and src.data.materials:
+        mats = [m for m in src.data.materials if m is not None]
+    return mats[0].original if mats else None
 
 
 def _matrix_key(m):
@@ -94,22 +97,26 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
 def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
     cached = _grid_cache.get(obj.name)
     desc_key = json.dumps(desc, sort_keys=True)
+    density = grids_read.density_scale(obj, depsgraph)
     # A grey result serves both requests; a coloured one only the kind (RGB or grey) asked for.
-    if cached is not None and cached[0][:2] == (data_key, desc_key) \
-            and (cached[0][2] == rgb or not cached[0][3]):
+    if cached is not None and cached[0][:3] == (data_key, desc_key, density) \
+            and (cached[0][3] == rgb or not cached[0][4]):
         return cached[1:], 0.0
     t0 = time.perf_counter()
     needed = material_eval.required_grids(desc)
-    try:
-        data = grids_read.read(obj, depsgraph, needed)
-    except grids_read.GridReadError as e:
-        raise VolumeError(str(e)) from None
-    media = material_eval.evaluate_media(desc, data["grids"], data["shape"], rgb=rgb)
-    lights_update.remember_media(obj.name, (data_key, desc_key), media)   # evaluated once for both
+    if cached is not None and cached[0][:2] == (data_key, desc_key):
+        data = cached[1]        # only the object's scale changed: the grids as read still hold
+    else:
+        try:
+            data = grids_read.read(obj, depsgraph, needed)
+        except grids_read.GridReadError as e:
+            raise VolumeError(str(e)) from None
+    media = material_eval.evaluate_media(desc, data["grids"], data["shape"], rgb=rgb, density_scale=density)
+    lights_update.remember_media(obj.name, (data_key, desc_key, density), media)   # evaluated once for both
     ext, emi, coloured, warn = media["extinction"], media["emission"], media["coloured"], media["warnings"]
     warn = warn + ([material_eval.SCATTER_NOTE] if media["scatter_seen"] else [])
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
-    _grid_cache[obj.name] = ((data_key, desc_key, rgb, coloured), data, ext, emi, warn)
+    _grid_cache[obj.name] = ((data_key, desc_key, density, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
 
 
@@ -120,6 +127,10 @@ def _scaled(obj, shape, ext, emi, scale):
     shape_new = resample.new_shape(shape, scale)
     if shape_new == shape:
         return shape, ext, emi, np.eye(4)
+    voxels = int(np.prod(shape_new))
+    if voxels > max(resample.MAX_REFINED_VOXELS, int(np.prod(shape))):
+        raise VolumeError(f"{obj.name}: Resolution Scale {scale:g} would build {shape_new[0]}x{shape_new[1]}x"
+                          f"{shape_new[2]} voxels, over the {resample.MAX_REFINED_VOXELS} allowed; lower it")
     c = _scaled_cache.get(obj.name)
     if c is not None and c[0] is ext and c[1] is emi and c[2] == shape_new:
         return c[3]
@@ -206,8 +217,12 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     return color, trans, int(np.prod(c.shape[:3]))
 
 
-def _material(obj):
-    mat = volume_material(obj)
+def material_description(obj, depsgraph):
+    """-> (material description, warnings) of the volume's rendered material; VolumeError names it."""
+    mat = volume_material(obj, depsgraph)
+    if mat is None and volume_material(obj) is not None:
+        raise VolumeError(f"{obj.name}: the volume its geometry nodes make has no material, so Blender renders "
+                          "nothing for it (add a Set Material node)")
     if mat is None:
         raise VolumeError(f"{obj.name}: the volume has no material")
     desc, warn0 = material_read.describe(mat, "CYCLES")
@@ -219,7 +234,7 @@ def _material(obj):
 def is_coloured(scene, depsgraph, obj):
     """Whether the volume's extinction differs between channels (setup then adds the RGB
     transmittance image). Reads and evaluates once; update() reuses the cached result."""
-    desc, _ = _material(obj)
+    desc, _ = material_description(obj, depsgraph)
     data_key = _data_key(obj, depsgraph)
     (_, ext, _, _), _ = _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=True)
     return ext.ndim == 4
@@ -230,7 +245,7 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     camera = active_camera(scene)
     if camera is None:
         raise VolumeError(f"{obj.name}: the scene has no camera")
-    desc, warn0 = _material(obj)
+    desc, warn0 = material_description(obj, depsgraph)
     data_key = _data_key(obj, depsgraph)
     key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj, desc)
     if not force and _last_key.get(obj.name) == key:

@@ -6,7 +6,7 @@ the material (custom property WRAP_KEY) so unwrap() restores it exactly, also af
 """
 import json
 
-from . import names
+from . import names, node_groups
 from . import surface_alpha
 from .material_read import active_output
 
@@ -36,10 +36,108 @@ def hide_from_eevee(material):
     return out
 
 
+COMPOSITE_NODE = names.PREFIX + "composite"
+TRANSPARENCY_SUM = "transparency_sum"
+
+
+def composite_nodes(material):
+    """The material's composite group nodes, one per volume it is composited with, in chain order
+    (surface first). Volumes that are not one group never share a box, so at any shading point at
+    most one of them holds medium in front of it (the others give C = 0, t = 1): the chain's order
+    does not change the result."""
+    tree = material.node_tree
+    if tree is None or not is_wrapped(material):
+        return []
+    found = [n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.get(names.TAG) is not None
+             and n.name.startswith(COMPOSITE_NODE)]
+    return sorted(found, key=lambda n: (len(n.name), n.name))
+
+
+def uses(material, composite):
+    return any(n.node_tree is composite for n in composite_nodes(material))
+
+
+def _composite_node(tree, composite, name, location):
+    grp = tree.nodes.new("ShaderNodeGroup")
+    grp.name = grp.label = name
+    grp.node_tree = composite
+    grp[names.TAG] = names.NODE_VERSION
+    grp.location = location
+    return grp
+
+
+def _feed_transmittance(tree, grp, tp):
+    if hasattr(tp, "links"):        # varies over the surface (texture, attribute, mask)
+        tree.links.new(tp, grp.inputs["Surface Transmittance"])
+    else:
+        grp.inputs["Surface Transmittance"].default_value = tp
+
+
+def _chain_another(material, composite):
+    """A material already wrapped for other volumes: one more composite, between the last one and
+    our output (a mesh through several separate volumes shows each one's medium)."""
+    tree = material.node_tree
+    chain = composite_nodes(material)
+    last = chain[-1]
+    out = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"
+                and n.get(names.TAG) is not None), None)
+    if out is None:
+        return False, f"material '{material.name}' lost the add-on's output node; Remove and Set Up again"
+    grp = _composite_node(tree, composite, f"{COMPOSITE_NODE} {len(chain) + 1}",
+                          (last.location.x, last.location.y - 200 * len(chain)))
+    tp_in = chain[0].inputs["Surface Transmittance"]
+    _feed_transmittance(tree, grp, tp_in.links[0].from_socket if tp_in.links else tp_in.default_value)
+    targets = [link.to_socket for link in last.outputs["Shader"].links]
+    tree.links.new(last.outputs["Shader"], grp.inputs["Shader"])
+    for t in targets:
+        tree.links.new(grp.outputs["Shader"], t)
+    # A translucent surface's given-back transparency: the composites' terms summed (exact for
+    # separate volumes, where all but one of them are 0 at any point).
+    tr = tree.nodes.get(names.PREFIX + "transparent")
+    if tr is not None and tr.inputs["Color"].links:
+        total = _tagged(tree.nodes.new("ShaderNodeMath"), f"{TRANSPARENCY_SUM} {len(chain) + 1}", grp.location, 1)
+        total.operation = "ADD"
+        tree.links.new(tr.inputs["Color"].links[0].from_socket, total.inputs[0])
+        tree.links.new(grp.outputs[node_groups.TRANSPARENCY_OUTPUT], total.inputs[1])
+        tree.links.new(total.outputs[0], tr.inputs["Color"])
+    return True, None
+
+
+def detach(material, composite):
+    """Take one volume's composite out of the chain; the last one out unwraps the material."""
+    chain = composite_nodes(material)
+    mine = [n for n in chain if n.node_tree is composite]
+    if not mine:
+        return
+    if len(chain) == len(mine):
+        unwrap(material)
+        return
+    tree = material.node_tree
+    for grp in mine:
+        _bypass(tree, grp, grp.inputs["Shader"], grp.outputs["Shader"])
+        for link in list(grp.outputs[node_groups.TRANSPARENCY_OUTPUT].links):
+            total = link.to_node
+            if total.name.startswith(names.PREFIX + TRANSPARENCY_SUM):
+                other = total.inputs[1 if link.to_socket == total.inputs[0] else 0]
+                _bypass(tree, total, other, total.outputs[0])
+        tree.nodes.remove(grp)
+
+
+def _bypass(tree, node, keep_input, output):
+    """Feed what `output` fed from what fed `keep_input`, and drop `node` if it is not a group."""
+    src = keep_input.links[0].from_socket if keep_input.links else None
+    targets = [link.to_socket for link in output.links]
+    if node.bl_idname != "ShaderNodeGroup":
+        tree.nodes.remove(node)
+    if src is not None:
+        for t in targets:
+            tree.links.new(src, t)
+
+
 def wrap_surface(material, composite):
     """-> (wrapped?, warning or None)."""
     if is_wrapped(material):
-        return True, None
+        return (True, None) if uses(material, composite) else _chain_another(material, composite)
     if material.node_tree is None:
         return False, f"material '{material.name}' has no node tree; left as it is"
     tree = material.node_tree
@@ -53,24 +151,43 @@ def wrap_surface(material, composite):
         out.target = "CYCLES"
     else:
         out.mute = True
-    grp = tree.nodes.new("ShaderNodeGroup")
-    grp.name = grp.label = names.PREFIX + "composite"
-    grp.node_tree = composite
-    grp[names.TAG] = names.NODE_VERSION
-    grp.location = (out.location.x, out.location.y - 250)
-    if hasattr(tp, "links"):        # varies over the surface (texture, attribute, mask)
-        tree.links.new(tp, grp.inputs["Surface Transmittance"])
-    else:
-        grp.inputs["Surface Transmittance"].default_value = tp
+    grp = _composite_node(tree, composite, COMPOSITE_NODE, (out.location.x, out.location.y - 250))
+    _feed_transmittance(tree, grp, tp)
     new_out = tree.nodes.new("ShaderNodeOutputMaterial")
     new_out.name = new_out.label = names.PREFIX + "output"
     new_out.target = "EEVEE"
     new_out[names.TAG] = names.NODE_VERSION
     new_out.location = (out.location.x + 250, out.location.y - 250)
     tree.links.new(surf, grp.inputs["Shader"])
-    tree.links.new(grp.outputs["Shader"], new_out.inputs["Surface"])
+    shader = grp.outputs["Shader"]
+    if hasattr(tp, "links") or tp > 0.0:
+        # Translucent surfaces only: a Transparent BSDF makes Eevee treat a material as transparent
+        # (its own prepass and shadow shaders, re-rendered shadows each sample), so an opaque one
+        # must not get one (docs/render-cost.md).
+        tr = _tagged(tree.nodes.new("ShaderNodeBsdfTransparent"), "transparent", grp.location, 1)
+        tree.links.new(grp.outputs[node_groups.TRANSPARENCY_OUTPUT], tr.inputs["Color"])
+        add = _tagged(tree.nodes.new("ShaderNodeAddShader"), "add_transparent", grp.location, 2)
+        tree.links.new(shader, add.inputs[0])
+        tree.links.new(tr.outputs[0], add.inputs[1])
+        shader = add.outputs[0]
+    tree.links.new(shader, new_out.inputs["Surface"])
     new_out.is_active_output = True
     return True, None
+
+
+def _tagged(node, name, anchor, row):
+    node.name = node.label = names.PREFIX + name
+    node[names.TAG] = names.NODE_VERSION
+    node.location = (anchor.x + 125 * row, anchor.y - 150)
+    return node
+
+
+def is_stale(material):
+    """Wrapped by an older version of the add-on, whose composite group had another shape."""
+    if not is_wrapped(material) or material.node_tree is None:
+        return False
+    grp = material.node_tree.nodes.get(names.PREFIX + "composite")
+    return grp is None or grp.get(names.TAG) != names.NODE_VERSION
 
 
 def unwrap(material):

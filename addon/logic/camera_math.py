@@ -26,6 +26,18 @@ def array_to_world(object_matrix_world, grid_matrix_object, origin_ijk):
     return as_matrix(object_matrix_world) @ as_matrix(grid_matrix_object) @ translation(origin_ijk)
 
 
+def density_scale(object_matrix_world, object_space=True):
+    """Blender's factor on a volume's density and emission for its object's scale (docs/method.md,
+    "Object transforms"): Cycles (object_volume_density) and Eevee (BKE_volume_density_scale)
+    multiply every volume closure by 1 / |M (1,1,1)/sqrt 3|, M the object's linear part, so a
+    uniformly scaled volume keeps its optical depth. Volumes in world space are not scaled."""
+    if not object_space:
+        return 1.0
+    m = as_matrix(object_matrix_world)[:3, :3]
+    length = float(np.linalg.norm(m @ np.full(3, 1.0 / np.sqrt(3.0))))
+    return 1.0 / length if length > 0.0 else 1.0
+
+
 def view_in_index_space(array_to_world_m, camera_matrix_world, orthographic):
     """Core view arguments: {'eye': ...} or {'direction': ...}, plus 'index_to_world'.
 

@@ -7,7 +7,7 @@ def core():
 
 
 def build(extinction, emission, view, *, interpolation, subgrid, threads, clip_start, clip_end):
-    """Rays start at the camera's clip_start and end at clip_end, as Blender's do (METHOD.md 4)."""
+    """Rays start at the camera's clip_start and end at clip_end, as Blender's do (docs/method.md 4)."""
     kw = dict(view, interpolation=interpolation, subgrid=subgrid, threads=threads)
     if "eye" in view:
         kw.update(clip_start=float(clip_start), clip_end=float(clip_end))

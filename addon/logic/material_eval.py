@@ -388,13 +388,15 @@ def evaluate(desc, grids, shape, rgb=False):
     return m["extinction"], m["emission"], m["coloured"], warn
 
 
-def evaluate_media(desc, grids, shape, rgb=False):
+def evaluate_media(desc, grids, shape, rgb=False, density_scale=1.0):
     """-> dict: extinction float32 (shape) or (shape+(3,)), emission float32 (shape+(3,)),
     scattering, scattering_max (or None), anisotropy, coloured, scatter_seen, warnings.
 
     `coloured` says whether the RGB extinction differs between channels. Then, with rgb=True,
     extinction is returned per channel (the core gives RGB transmittance for it); with rgb=False
-    it is the luminance-weighted grey, with a warning. Grey media always come back (shape)."""
+    it is the luminance-weighted grey, with a warning. Grey media always come back (shape).
+    density_scale multiplies every coefficient, as Blender does for a scaled object
+    (camera_math.density_scale)."""
     ev = _Evaluator(desc, grids, tuple(shape))
     v = ev.input(desc["output"], "Volume", "shader")
     if v is None:       # nothing linked: an empty medium (filled below, not computed)
@@ -437,6 +439,10 @@ def evaluate_media(desc, grids, shape, rgb=False):
     g = sum(g * w for g, w in ev.phases) / wsum if wsum > 0 else 0.0
     if len({round(g, 6) for g, w in ev.phases if w > 0}) > 1:
         ev.warn("several anisotropies are approximated by their weighted mean")
+    k = np.float32(density_scale)
+    if k != 1:      # a rotation alone gives 1 to within float32: no pass then
+        ext, emi, sca = ext * k, emi * k, sca * k
+        sca_max = None if sca_max is None else sca_max * float(k)
     return {"extinction": np.ascontiguousarray(ext, dtype=np.float32),
             "emission": np.ascontiguousarray(emi, dtype=np.float32),
             "scattering": sca, "anisotropy": float(g), "coloured": coloured,

@@ -3,7 +3,7 @@
 A "guest" volume is drawn as planes perpendicular to the camera's view axis, spaced `spacing` in
 view depth and clipped to the guest's box (its outer voxel centres, as the hull is); the "host"
 keeps its own ray-volume. Each slice fragment is a translucent surface of formula (3)
-(METHOD.md, section 3): over the slab it stands for, of thickness d = spacing / cos(angle between
+(docs/method.md, section 3): over the slab it stands for, of thickness d = spacing / cos(angle between
 its ray and the view axis) along the ray, the guest's local medium (phi, psi) gives
 
     t_p = exp(-phi d)        C_p = psi (1 - t_p) / phi   (psi d when phi -> 0)
@@ -22,6 +22,12 @@ SMALL_TAU = 1e-3            # below this optical depth (1 - e^-x) / x uses its s
 
 # The box's 12 edges, corners numbered x fastest, then y, then z (camera_math.hull_corners).
 BOX_EDGES = ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7))
+
+
+def choose_host(group, sizes):
+    """-> the group reordered host first: the largest box in world volume (ties: the first)."""
+    i = int(np.argmax(np.asarray(sizes, dtype=np.float64) * (1.0 - 1e-12 * np.arange(len(sizes)))))
+    return [group[i]] + [g for j, g in enumerate(group) if j != i]
 
 
 def fan_faces(max_slices=MAX_SLICES, verts=VERTS_PER_SLICE):

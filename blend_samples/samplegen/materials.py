@@ -75,5 +75,5 @@ def surface_material(name, color, alpha=1.0, strength=1.0, object_color=False):
     nt.links.new(tr.outputs[0], mix.inputs[1])
     nt.links.new(em.outputs[0], mix.inputs[2])
     nt.links.new(mix.outputs[0], out.inputs["Surface"])
-    m.surface_render_method = "BLENDED"  # dithered transparency leaves TAA noise (METHOD.md section 4)
+    m.surface_render_method = "BLENDED"  # dithered transparency leaves TAA noise (docs/method.md section 4)
     return m

@@ -26,7 +26,7 @@ def apply(scene, width=320, height=180, frame_end=48, cycles_samples=64):
     c.samples = cycles_samples
     c.use_denoising = False
     c.use_adaptive_sampling = False
-    c.volume_biased = True  # ray marching: far less noise, ~0.5% darker than unbiased (METHOD.md s.4)
+    c.volume_biased = True  # ray marching: far less noise, ~0.5% darker than unbiased (docs/method.md s.4)
     c.volume_step_rate = 0.5
     c.max_bounces = 2
     c.transparent_max_bounces = 16

@@ -81,7 +81,10 @@ def test_two_interpenetrating_volumes_with_a_mesh_through_both(addon_on, tmp_pat
     for method in ("JOINT", "SLICES"):
         assert p[method] >= MIN_PSNR
         assert p[method] > p["eevee_own"]
-        assert p[method] > p["SEPARATE"]
+    # Separate ray-volumes now composite both volumes on the card (one composite each, chained),
+    # which brought them from 40.2 to 45.2 dB, past the joint grid's resampling (43.7 dB); the
+    # slices still beat them (46.8 dB), the hulls' object order being what separate gets wrong.
+    assert p["SLICES"] > p["SEPARATE"]
 
 
 def test_two_separate_volumes_along_one_line_of_sight(addon_on, tmp_path):

@@ -23,12 +23,14 @@ MIN_PSNR_DB = 38.0  # the add-on's own bar against Cycles (issue 3)
 
 @pytest.fixture(scope="module")
 def extension_zip(tmp_path_factory):
-    return build_extension.build(tmp_path_factory.mktemp("dist"))
+    zips = build_extension.build(tmp_path_factory.mktemp("dist"))   # this machine's platform only
+    assert len(zips) == 1
+    return zips[0]
 
 
 def test_zip_holds_addon_manifest_and_abi3_wheel(extension_zip):
     version = tomllib.loads((REPO / "addon" / "blender_manifest.toml").read_text())["version"]
-    assert extension_zip.name == f"rayvolume-{version}.zip"
+    assert extension_zip.name == f"rayvolume-{version}-linux_x64.zip"   # Blender's --split-platforms name
     with zipfile.ZipFile(extension_zip) as z:
         names = z.namelist()
         manifest = z.read("blender_manifest.toml").decode()
@@ -41,8 +43,9 @@ def test_zip_holds_addon_manifest_and_abi3_wheel(extension_zip):
 
 def test_manifest_rewrite_replaces_old_lists_before_the_first_table():
     text = 'id = "x"\nwheels = ["./wheels/old.whl"]\n\n[permissions]\nfiles = "y"\n'
-    out = build_extension.staged_manifest(text, "new.whl", "linux-x64")
+    out = build_extension.staged_manifest(text, ["new.whl", "b.whl"], ["linux-x64", "windows-x64"])
     assert "old.whl" not in out and out.index("new.whl") < out.index("[permissions]")
+    assert tomllib.loads(out)["platforms"] == ["linux-x64", "windows-x64"]
 
 
 def test_unknown_wheel_platform_is_a_clear_error(tmp_path):
@@ -68,3 +71,31 @@ def test_installed_zip_enables_and_renders(extension_zip, tmp_path):
     assert res["setup"] == ["FINISHED"] and res["is_setup"]
     assert res["cycles_mean"] > 0.01  # the sample is not blank, so the PSNR below means something
     assert res["psnr_db"] >= MIN_PSNR_DB, res
+
+
+def test_one_zip_per_platform_each_with_its_own_wheel(tmp_path):
+    """make extension's packaging step (the wheels themselves: tools/build_wheels.py, make wheels)."""
+    tags = {"linux-x64": "manylinux_2_28_x86_64", "linux-arm64": "manylinux_2_28_aarch64", "windows-x64": "win_amd64",
+            "macos-arm64": "macosx_11_0_arm64", "macos-x64": "macosx_11_0_x86_64"}
+    wheels = []
+    for tag in tags.values():
+        w = tmp_path / f"rayvolume_core-0.1.0-cp311-abi3-{tag}.whl"
+        with zipfile.ZipFile(w, "w") as z:
+            z.writestr("rayvolume_core/__init__.py", tag)
+        wheels.append(w)
+    zips = build_extension.build(tmp_path / "dist", wheels)
+    version = tomllib.loads((REPO / "addon" / "blender_manifest.toml").read_text())["version"]
+    assert sorted(z.name for z in zips) == sorted(f"rayvolume-{version}-{p.replace('-', '_')}.zip" for p in tags)
+    for z in zips:
+        platform = next(p for p in tags if z.name.endswith(p.replace("-", "_") + ".zip"))
+        with zipfile.ZipFile(z) as zf:
+            inside = [n for n in zf.namelist() if n.endswith(".whl")]
+            manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
+        assert inside == [f"wheels/rayvolume_core-0.1.0-cp311-abi3-{tags[platform]}.whl"], (z.name, inside)
+        generated = manifest.get("build", {}).get("generated", {})
+        assert generated.get("platforms", manifest["platforms"]) == [platform], manifest
+
+
+def test_manifest_lists_the_five_platforms():
+    manifest = tomllib.loads((REPO / "addon" / "blender_manifest.toml").read_text())
+    assert sorted(manifest["platforms"]) == ["linux-arm64", "linux-x64", "macos-arm64", "macos-x64", "windows-x64"]

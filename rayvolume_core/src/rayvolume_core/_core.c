@@ -3,10 +3,9 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
-#include <pthread.h>
-#include <unistd.h>
 
 #include "rv_common.h"
 #include "rv_pybuf.h"
@@ -69,179 +68,6 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
         }
     }
     return 0;
-}
-
-/* Copy the medium into the padded cells, and reset the zero-medium padding (t = 1, C = 0);
- * returns the flat index of the first invalid voxel and which input it was in (1: extinction,
- * 2: emission), or -1. */
-static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
-
-/* A voxel's medium (extinction, emission RGB) as one 16-byte vector: emission's three floats
- * loaded with the one before them, whose place the extinction takes (z >= 1 of a row, so that the
- * load stays inside the array); one vector store instead of four scalar ones. */
-typedef float rv_v4 __attribute__((vector_size(16)));
-static inline rv_v4 medium_of(const float *ext, const float *emi, long v)
-{
-    rv_v4 m;
-    memcpy(&m, emi + 3 * v - 1, sizeof m);
-    m[0] = ext[v];
-    return m;
-}
-
-/* First invalid value of one row (nz voxels), or -1; which = 1: extinction, 2: emission. */
-static long row_first_bad(const float *ext, const float *emi, long nz, int *which)
-{
-    int ok = 1;
-    for (long z = 0; z < nz; z++) ok &= ext[z] >= 0.0f && ext[z] <= FLT_MAX;
-    for (long z = 0; z < 3 * nz; z++) ok &= emi[z] >= 0.0f && emi[z] <= FLT_MAX;
-    if (ok) return -1;
-    for (long z = 0; z < nz; z++) {
-        if (!(ext[z] >= 0.0f && ext[z] <= FLT_MAX)) { *which = 1; return z; }
-        for (int ch = 0; ch < 3; ch++)
-            if (!(emi[3 * z + ch] >= 0.0f && emi[3 * z + ch] <= FLT_MAX)) { *which = 2; return z; }
-    }
-    return -1;
-}
-
-long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which)
-{
-    for (long x = x0; x < x1; x++)
-        for (long y = -1; y <= j->ny; y++) {
-            rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
-            float *mrow = j->med ? j->med + 4 * rv_idx(j, x, y, -1) : NULL;
-            if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
-                if (write && mrow)
-                    memset(mrow, 0, 4 * sizeof(float) * (size_t)j->pz);
-                else if (write)
-                    for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
-                continue;
-            }
-            long v = ((long)x * j->ny + y) * j->nz;
-            long bad = row_first_bad(ext + v, emi + 3 * v, j->nz, which);
-            if (bad >= 0) return v + bad;
-            if (!write) continue;
-            if (mrow) {
-                memset(mrow, 0, 4 * sizeof(float));
-                memset(mrow + 4 * (j->pz - 1), 0, 4 * sizeof(float));
-                mrow += 4;
-                mrow[0] = ext[v];
-                memcpy(mrow + 1, emi + 3 * v, 3 * sizeof(float));
-                for (long z = 1; z < j->nz; z++) {
-                    rv_v4 m = medium_of(ext, emi, v + z);
-                    memcpy(mrow + 4 * z, &m, sizeof m);
-                }
-                continue;
-            }
-            row[0] = empty_cell;
-            row[j->pz - 1] = empty_cell;
-            row++;
-            row[0] = empty_cell;
-            row[0].phi = ext[v];
-            memcpy(row[0].psi, emi + 3 * v, 3 * sizeof(float));
-            const rv_v4 start = {0.0f, 0.0f, 0.0f, 1.0f};     /* C = 0, t = 1 */
-            for (long z = 1; z < j->nz; z++) {
-                rv_v4 m = medium_of(ext, emi, v + z);
-                memcpy(row[z].c, &start, sizeof start);
-                memcpy(&row[z].phi, &m, sizeof m);
-            }
-        }
-    return -1;
-}
-
-typedef struct {
-    const float *ext, *emi;
-    long bad[256];
-    int which[256];
-} fill_arg;
-
-static void fill_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
-{
-    (void)bar;
-    fill_arg *a = argp;
-    long span = j->nx + 2;
-    long x0 = -1 + span * tid / nth, x1 = -1 + span * (tid + 1) / nth;
-    a->which[tid] = 0;
-    a->bad[tid] = rv_fill(j, a->ext, a->emi, x0, x1, 1, &a->which[tid]);
-}
-
-/* Parallel fill; the first invalid voxel in memory order is the one reported. */
-static long fill_all(rv_job *j, const float *ext, const float *emi, int *which)
-{
-    fill_arg a;
-    a.ext = ext;
-    a.emi = emi;
-    int nth = j->nthreads > 256 ? 256 : j->nthreads;
-    if (j->nx + 2 < nth) nth = 1;
-    for (int t = 0; t < nth; t++) a.bad[t] = -1;
-    if (rv_parallel(j, nth, fill_task, &a) != 0) return rv_fill(j, ext, emi, -1, j->nx + 1, 1, which);
-    for (int t = 0; t < nth; t++)
-        if (a.bad[t] >= 0) {
-            *which = a.which[t];
-            return a.bad[t];
-        }
-    return -1;
-}
-
-/* The padded working arrays are kept between builds: a fly-through rebuilds the same grid every
- * frame, and fresh pages cost the kernel a zeroing pass and a fault per 4 KiB. */
-static struct {
-    pthread_mutex_t lock;
-    void *cells, *rad;
-    size_t ncell;
-} cache = {PTHREAD_MUTEX_INITIALIZER, NULL, NULL, 0};
-
-static int take_buffers(rv_job *j, size_t ncell)
-{
-    if (pthread_mutex_trylock(&cache.lock) == 0) {
-        if (cache.ncell < ncell || cache.ncell > 4 * ncell) {
-            free(cache.cells);
-            free(cache.rad);
-            cache.cells = rv_alloc_lines(ncell * sizeof(rv_cell));
-            cache.rad = malloc(ncell * sizeof(float));
-            cache.ncell = (cache.cells && cache.rad) ? ncell : 0;
-            if (!cache.ncell) {
-                free(cache.cells);
-                free(cache.rad);
-                cache.cells = cache.rad = NULL;
-                pthread_mutex_unlock(&cache.lock);
-                return -1;
-            }
-        }
-        j->cells = cache.cells;
-        j->rad = cache.rad;
-        return 1;   /* holds the lock until give_buffers */
-    }
-    /* another build (another Python thread) has the cache: work on private arrays */
-    j->cells = rv_alloc_lines(ncell * sizeof(rv_cell));
-    j->rad = malloc(ncell * sizeof(float));
-    if (!j->cells || !j->rad) {
-        free(j->cells);
-        free(j->rad);
-        j->cells = NULL;
-        j->rad = NULL;
-        return -1;
-    }
-    return 0;
-}
-
-static void give_buffers(rv_job *j, int cached)
-{
-    if (cached == 1) pthread_mutex_unlock(&cache.lock);
-    else if (cached == 0) {
-        free(j->cells);
-        free(j->rad);
-    }
-    j->cells = NULL;
-    j->rad = NULL;
-}
-
-static int default_threads(void)
-{
-    long n = 1;
-#ifdef _SC_NPROCESSORS_ONLN
-    n = sysconf(_SC_NPROCESSORS_ONLN);
-#endif
-    return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
 }
 
 static const char build_doc[] =
@@ -345,6 +171,14 @@ static PyObject *py_build(PyObject *self, PyObject *args)
         }
     }
 
+#if LONG_MAX < 0x7fffffffffffL
+    /* (Windows: long is 32 bits, and the kernels index voxels' floats with it) */
+    if ((double)(shape[0] + 2) * (double)(shape[1] + 2) * (double)(shape[2] + 2) * 8.0 > (double)LONG_MAX) {
+        PyErr_SetString(PyExc_ValueError, "extinction has too many voxels for this platform (2**28 at most)");
+        goto done;
+    }
+#endif
+
     double *m = j.m;
     double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
                + m[2] * (m[3] * m[7] - m[4] * m[6]);
@@ -354,18 +188,6 @@ static PyObject *py_build(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "index_to_world must be an invertible 3x3 matrix");
         goto done;
     }
-    for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++)
-            j.g[3 * r + c] = m[r] * m[c] + m[3 + r] * m[3 + c] + m[6 + r] * m[6 + c];
-
-    j.nx = (int)shape[0];
-    j.ny = (int)shape[1];
-    j.nz = (int)shape[2];
-    j.px = j.nx + 2;
-    j.py = j.ny + 2;
-    j.pz = j.nz + 2;
-    j.ortho = ortho;
-    memcpy(ortho ? j.dir : j.eye, view, sizeof view);
     if (!ortho) {
         for (int a = 0; a < 3; a++) {
             if (fabs(view[a]) > 1e12) {
@@ -374,51 +196,27 @@ static PyObject *py_build(PyObject *self, PyObject *args)
             }
         }
     }
-    j.interp = interp;
-    j.subgrid = subgrid;
-    j.correct = correct;
-    j.nthreads = threads > 0 ? (threads > 256 ? 256 : threads) : default_threads();
-    j.clip_start = clip_start;
-    j.clip_end = clip_end;
-    j.clipped = clip_start > 0.0 || clip_end < 1e300;
+    const long dims[3] = {(long)shape[0], (long)shape[1], (long)shape[2]};
+    rv_job_setup(&j, dims, view, ortho, interp, subgrid, correct, threads, clip_start, clip_end, exact);
     j.out_c = b.col.buf;
     j.out_t = b.tra.buf;
     j.src_ext = b.ext.buf;
     j.src_emi = b.emi.buf;
-    /* the slab-order kernel fills each slab just before it runs, while it is in cache */
-    j.slab_fill = !exact && !ortho && rv_persp_slab_order(&j);
 
-    size_t ncell = (size_t)j.px * j.py * j.pz;
     int cached = -1;
     Py_BEGIN_ALLOW_THREADS
-    cached = take_buffers(&j, ncell);
+    cached = rv_job_buffers(&j, exact);
     Py_END_ALLOW_THREADS
     if (cached < 0) {
         PyErr_NoMemory();
         goto done;
     }
     held = cached;
-    /* the perspective sub-grid reads only the medium from the voxels */
-    j.med = !exact && !ortho && subgrid == 3 ? (float *)j.cells : NULL;
-    j.stage = j.med ? j.med + 4 * ncell : NULL;     /* 4 floats per voxel of the 8 of a cell */
 
     int which = 0, rc = 0;
     long bad;
     Py_BEGIN_ALLOW_THREADS
-    if (j.slab_fill) {
-        /* the kernel fills and checks each slab as it goes; a bad input is located afterwards */
-        atomic_init(&j.input_bad, 0);
-        rc = rv_run_persp(&j);
-        bad = atomic_load(&j.input_bad) ? rv_fill(&j, b.ext.buf, b.emi.buf, 0, j.nx, 0, &which) : -1;
-    } else {
-        bad = fill_all(&j, b.ext.buf, b.emi.buf, &which);
-        if (bad < 0) {
-            if (exact && have_pts) rc = rv_run_exact_at(&j, pts.buf, npts);
-            else if (exact) rc = rv_run_exact(&j);
-            else if (ortho) rc = rv_run_ortho(&j);
-            else rc = rv_run_persp(&j);
-        }
-    }
+    rc = rv_job_run(&j, exact, have_pts ? pts.buf : NULL, npts, &bad, &which);
     Py_END_ALLOW_THREADS
     if (bad >= 0) {
         long z = bad % j.nz, y = (bad / j.nz) % j.ny, x = bad / ((long)j.ny * j.nz);
@@ -433,7 +231,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     result = Py_NewRef(Py_None);
 
 done:
-    if (held >= 0) give_buffers(&j, held);
+    if (held >= 0) rv_job_release(&j, held);
     if (have_pts) PyBuffer_Release(&pts);
     release(&b);
     return result;
@@ -443,7 +241,29 @@ static PyObject *py_cpu_count(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return PyLong_FromLong(default_threads());
+    return PyLong_FromLong(rv_cpu_count());
+}
+
+static PyObject *py_isa(PyObject *self, PyObject *noargs)
+{
+    (void)self;
+    (void)noargs;
+    return Py_BuildValue("(ss)", rv_isa_name(rv_isa), rv_isa_name(rv_isa_supported()));
+}
+
+/* Tests: run the kernels at a lower level from now on (0, 3, 4; clamped to what this CPU has). */
+static PyObject *py_set_isa(PyObject *self, PyObject *arg)
+{
+    (void)self;
+    long level = PyLong_AsLong(arg);
+    if (level == -1 && PyErr_Occurred()) return NULL;
+    if (level != RV_ISA_BASE && level != RV_ISA_V3 && level != RV_ISA_V4) {
+        PyErr_SetString(PyExc_ValueError, "level must be 0, 3 or 4");
+        return NULL;
+    }
+    int best = rv_isa_supported();
+    rv_isa = level < best ? (int)level : best;
+    return PyUnicode_FromString(rv_isa_name(rv_isa));
 }
 
 PyObject *rv_py_pack_atlas(PyObject *self, PyObject *args);   /* rv_atlas.c */
@@ -452,6 +272,8 @@ static PyMethodDef methods[] = {
     {"_build", py_build, METH_VARARGS, build_doc},
     {"_pack_atlas", rv_py_pack_atlas, METH_VARARGS, "Colour + transmittance -> RGBA atlas (rv_atlas.c)."},
     {"cpu_count", py_cpu_count, METH_NOARGS, "Threads used when threads=0."},
+    {"_set_isa", py_set_isa, METH_O, "Tests: use level 0, 3 or 4 (at most this CPU's) from now on."},
+    {"isa", py_isa, METH_NOARGS, "(level in use, best level of this CPU): the kernels' instruction set."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -462,5 +284,6 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__core(void)
 {
+    rv_isa_init();
     return PyModule_Create(&module);
 }

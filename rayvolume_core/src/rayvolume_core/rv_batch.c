@@ -98,8 +98,7 @@ static inline __attribute__((always_inline)) void gather_shifted(const rv_job *j
     }
 }
 
-RV_CLONES
-void rv_batch_run(rv_job *j, rv_batch *b)
+void RV_ISA(rv_batch_run)(rv_job *j, rv_batch *b)
 {
     const int n = b->cnt;
     if (n == 0) return;

@@ -38,15 +38,6 @@ static inline float rv_exp_v(float x)
     return x < -87.0f ? 0.0f : p * u.f;
 }
 
-/* Builds for x86-64 Linux carry AVX2 and AVX-512 versions of the hot loops, picked at load time. */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define RV_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#else
-#define RV_CLONES
-#endif
-
-typedef float rv_v8 __attribute__((vector_size(32)));
-typedef int32_t rv_i8 __attribute__((vector_size(32)));
 
 /* Eight 32-byte cells (src[p]: 8 floats each) into eight channel rows (dst[ch][p]): an 8x8
  * transpose, one load per cell and three rounds of shuffles, where element-wise copies would
@@ -58,21 +49,21 @@ static inline void rv_transpose8(const float *const src[8], float *const dst[8])
 #pragma GCC unroll 8
     for (int p = 0; p < 8; p++) memcpy(&r[p], src[p], sizeof r[p]);
     for (int p = 0; p < 8; p += 2) {
-        s[p] = __builtin_shuffle(r[p], r[p + 1], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
-        s[p + 1] = __builtin_shuffle(r[p], r[p + 1], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
+        s[p] = RV_SHUFFLE8(r[p], r[p + 1], 0, 8, 1, 9, 4, 12, 5, 13);
+        s[p + 1] = RV_SHUFFLE8(r[p], r[p + 1], 2, 10, 3, 11, 6, 14, 7, 15);
     }
     for (int p = 0; p < 8; p += 4)
         for (int q = 0; q < 2; q++) {
-            t[p + q] = __builtin_shuffle(s[p + q], s[p + q + 2], (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
-            t[p + q + 2] = __builtin_shuffle(s[p + q], s[p + q + 2], (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
+            t[p + q] = RV_SHUFFLE8(s[p + q], s[p + q + 2], 0, 1, 8, 9, 4, 5, 12, 13);
+            t[p + q + 2] = RV_SHUFFLE8(s[p + q], s[p + q + 2], 2, 3, 10, 11, 6, 7, 14, 15);
         }
     /* t[q] holds channels (c, c + 4) of points 0-3 in its halves, t[q + 4] those of points 4-7,
      * with c = 0, 2, 1, 3 for q = 0..3 */
     static const int chan_lo[4] = {0, 2, 1, 3};
 #pragma GCC unroll 4
     for (int q = 0; q < 4; q++) {
-        rv_v8 lo = __builtin_shuffle(t[q], t[q + 4], (rv_i8){0, 1, 2, 3, 8, 9, 10, 11});
-        rv_v8 hi = __builtin_shuffle(t[q], t[q + 4], (rv_i8){4, 5, 6, 7, 12, 13, 14, 15});
+        rv_v8 lo = RV_SHUFFLE8(t[q], t[q + 4], 0, 1, 2, 3, 8, 9, 10, 11);
+        rv_v8 hi = RV_SHUFFLE8(t[q], t[q + 4], 4, 5, 6, 7, 12, 13, 14, 15);
         memcpy(dst[chan_lo[q]], &lo, sizeof lo);
         memcpy(dst[chan_lo[q] + 4], &hi, sizeof hi);
     }
@@ -82,14 +73,13 @@ static inline void rv_transpose8(const float *const src[8], float *const dst[8])
  * entries per register (p and p + 4), then a 4x4 transpose within each half. */
 static inline __attribute__((always_inline)) void rv_transpose4x8v(const float *const src[8], rv_v8 c[4])
 {
-    typedef float rv_v4 __attribute__((vector_size(16)));
     rv_v8 r[4];
     for (int p = 0; p < 4; p++) {
         rv_v4 a, b;
         memcpy(&a, src[p], sizeof a);
         memcpy(&b, src[p + 4], sizeof b);
-#if defined(__clang__) || __GNUC__ >= 12
-        r[p] = __builtin_shufflevector(a, b, 0, 1, 2, 3, 4, 5, 6, 7);
+#if RV_HAVE_CONCAT4
+        r[p] = RV_CONCAT4(a, b);
 #else
         /* (through memory: slower, a store-forwarding stall per register) */
         float both[8];
@@ -98,16 +88,17 @@ static inline __attribute__((always_inline)) void rv_transpose4x8v(const float *
         memcpy(&r[p], both, sizeof r[p]);
 #endif
     }
-    rv_v8 s0 = __builtin_shuffle(r[0], r[1], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
-    rv_v8 s1 = __builtin_shuffle(r[0], r[1], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
-    rv_v8 s2 = __builtin_shuffle(r[2], r[3], (rv_i8){0, 8, 1, 9, 4, 12, 5, 13});
-    rv_v8 s3 = __builtin_shuffle(r[2], r[3], (rv_i8){2, 10, 3, 11, 6, 14, 7, 15});
-    c[0] = __builtin_shuffle(s0, s2, (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
-    c[1] = __builtin_shuffle(s0, s2, (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
-    c[2] = __builtin_shuffle(s1, s3, (rv_i8){0, 1, 8, 9, 4, 5, 12, 13});
-    c[3] = __builtin_shuffle(s1, s3, (rv_i8){2, 3, 10, 11, 6, 7, 14, 15});
+    rv_v8 s0 = RV_SHUFFLE8(r[0], r[1], 0, 8, 1, 9, 4, 12, 5, 13);
+    rv_v8 s1 = RV_SHUFFLE8(r[0], r[1], 2, 10, 3, 11, 6, 14, 7, 15);
+    rv_v8 s2 = RV_SHUFFLE8(r[2], r[3], 0, 8, 1, 9, 4, 12, 5, 13);
+    rv_v8 s3 = RV_SHUFFLE8(r[2], r[3], 2, 10, 3, 11, 6, 14, 7, 15);
+    c[0] = RV_SHUFFLE8(s0, s2, 0, 1, 8, 9, 4, 5, 12, 13);
+    c[1] = RV_SHUFFLE8(s0, s2, 2, 3, 10, 11, 6, 7, 14, 15);
+    c[2] = RV_SHUFFLE8(s1, s3, 0, 1, 8, 9, 4, 5, 12, 13);
+    c[3] = RV_SHUFFLE8(s1, s3, 2, 3, 10, 11, 6, 7, 14, 15);
 }
 
-void rv_batch_run(rv_job *j, rv_batch *b);
+/* (one per CPU level, rv_platform.h) */
+RV_LEVELS(void, rv_batch_run, (rv_job *j, rv_batch *b));
 
 #endif

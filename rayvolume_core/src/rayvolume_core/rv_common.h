@@ -8,10 +8,9 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 #include <stdatomic.h>
+
+#include "rv_platform.h"
 
 enum { RV_LINEAR = 0, RV_CUBIC = 1 };
 
@@ -81,22 +80,27 @@ static inline size_t rv_idx(const rv_job *j, long i, long y, long k)
     return ((size_t)(i + 1) * (size_t)j->py + (size_t)(y + 1)) * (size_t)j->pz + (size_t)(k + 1);
 }
 
-/* Cache-line aligned memory for the big arrays (free() releases it): malloc's 16-byte alignment
- * would leave every other 32-byte cell straddling two cache lines. */
+/* Cache-line aligned memory for the big arrays (rv_free_lines releases it): malloc's 16-byte
+ * alignment would leave every other 32-byte cell straddling two cache lines. */
 static inline void *rv_alloc_lines(size_t size)
 {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
+#if defined(__linux__)
     /* Arrays of several megabytes are read at scattered places (a shell's stencils): 2 MB pages
      * where the system grants them, so that address translation does not miss on every row. */
     const size_t huge = (size_t)2 << 20;
     if (size >= 2 * huge) {
         size_t n = (size + huge - 1) / huge * huge;
-        void *p = aligned_alloc(huge, n);
-        if (p) madvise(p, n, MADV_HUGEPAGE);
+        void *p = rv_aligned_alloc(huge, n);
+        rv_hint_huge_pages(p, n);
         return p;
     }
 #endif
-    return aligned_alloc(64, (size + 63) / 64 * 64);
+    return rv_aligned_alloc(64, (size + 63) / 64 * 64);
+}
+
+static inline void rv_free_lines(void *p)
+{
+    rv_aligned_free(p);
 }
 
 /* The medium (phi, psi[3]) of padded voxel q. */
@@ -251,6 +255,17 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg);
 /* Copy the medium of x-slabs [x0, x1) into the padded cells (when write), resetting C and t; returns
  * the flat index of the first invalid input voxel (which: 1 extinction, 2 emission), or -1. */
 long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which);
+
+/* rv_job.c: a whole build.  rv_job_setup fills the job from the arguments (j->m set before);
+ * rv_job_buffers attaches the working arrays (the shared ones where free; -1: no memory) until
+ * rv_job_release; rv_job_run fills the cells from j->src_* and runs the kernel: 0, or -1 out of
+ * memory; *bad is the flat index of the first invalid input voxel (which: 1 extinction,
+ * 2 emission) or -1. */
+void rv_job_setup(rv_job *j, const long shape[3], const double view[3], int ortho, int interp, int subgrid,
+                  int correct, int threads, double clip_start, double clip_end, int exact);
+int rv_job_buffers(rv_job *j, int exact);
+void rv_job_release(rv_job *j, int held);
+int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad, int *which);
 
 /* Unpadded outputs from the padded cells' C and t, for the x-slab [x0, x1). */
 void rv_copy_out(rv_job *j, long x0, long x1);

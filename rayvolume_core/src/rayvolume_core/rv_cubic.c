@@ -5,7 +5,7 @@
  * edges unfolded into them; only the voxels whose crossing is on the octant's edge (single-point
  * stencil) go to the caller's general path.  Cubic's block leans one point outward of the voxel, so the slab order
  * of the linear kernel (rv_row.c, rv_slab.c) does not apply.  Built with 256-bit vectors
- * preferred (setup.py): stencil_group works in eight-float registers, and wider loops reading
+ * preferred (build_config.py): stencil_group works in eight-float registers, and wider loops reading
  * what it stored stall on store forwarding. */
 #include <limits.h>
 #include <stdlib.h>
@@ -14,6 +14,7 @@
 #include "rv_group.h"
 #include "rv_row.h"
 
+#if RV_ISA_LEVEL == 0
 int rv_lattice_soa_init(rv_lattice_soa *s, long width)
 {
     /* columns from the octant's first b inside the padded box (width of them at most); room for
@@ -33,9 +34,10 @@ int rv_lattice_soa_init(rv_lattice_soa *s, long width)
 
 void rv_lattice_soa_free(rv_lattice_soa *s)
 {
-    free(s->data);
+    rv_free_lines(s->data);
     s->data = NULL;
 }
+#endif
 
 /* Columns col = b - borg, [b0, b1], of row a (octant signs s) of shell N as planes: the lattice
  * point (a, b, N - a - b), unfolded across an edge where one coordinate is negative; vacuum where
@@ -57,7 +59,6 @@ static void lattice_columns_general(const rv_job *j, const rv_row_ctx *c, const 
 
 /* The same, the points inside the octant and the padded box (most of them) by transposes of
  * cells at a constant stride, the others by lattice_columns_general. */
-RV_CLONES
 static void lattice_columns(const rv_job *j, const rv_row_ctx *c, const int s[3], long N, long a, long borg, long b0,
                             long b1, float *row0, long cs)
 {
@@ -138,9 +139,11 @@ static const float *lattice_row(const rv_job *j, const rv_row_ctx *c, long n, in
 
 /* One octant's run of a row (signs s0, s1, s2; |dy| ascending): the points whose crossing is on the
  * octant's edge (A + B >= n - 1, the single-point stencil) are returned to the caller. */
-RV_CLONES
-static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
-                        int s1, int s2, long *fb_dy, long *fb_dz)
+RV_LEVELS(long, cubic_chunk, (rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
+                              int s1, int s2, long *fb_dy, long *fb_dz));
+
+long RV_ISA(cubic_chunk)(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt,
+                         int s1, int s2, long *fb_dy, long *fb_dz)
 {
     const int32_t py = j->py, pz = j->pz;
     const int32_t xo = (int32_t)(c->e0[0] + c->dx) + 1;
@@ -298,6 +301,7 @@ static long cubic_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, 
     return nfb;
 }
 
+#if RV_ISA_LEVEL == 0
 long rv_row_run_cubic(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long zlo, long zhi, long *fb_dy,
                       long *fb_dz)
 {
@@ -322,11 +326,12 @@ long rv_row_run_cubic(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, 
                 dy[cnt] = y;
                 dz[cnt++] = z;
                 if (cnt == RV_ROW) {
-                    nfb += cubic_chunk(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
+                    nfb += RV_PICK(cubic_chunk)(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
                     cnt = 0;
                 }
             }
-            if (cnt) nfb += cubic_chunk(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
+            if (cnt) nfb += RV_PICK(cubic_chunk)(j, c, n, dy, dz, cnt, s1, s2, fb_dy + nfb, fb_dz + nfb);
         }
     return nfb;
 }
+#endif

@@ -14,7 +14,6 @@
 
 #define RV_SOA_PLANES 9
 
-#define RV_AI static inline __attribute__((always_inline))
 #define RV_SEL8(m, a, b) ((rv_v8)(((rv_i8)(a) & (m)) | ((rv_i8)(b) & ~(m))))
 #define RV_MAX0(x) ((rv_v8)((rv_i8)(x) & ((x) > 0.0f)))    /* x > 0 ? x : 0, NaN to 0 */
 
@@ -95,7 +94,7 @@ RV_AI void load8(const float *const *rows, long cs, const int32_t *rr, const int
         for (int ch = 0; ch < RV_SOA_PLANES; ch++) {
             rv_v8 y;
             memcpy(&y, src + ch * cs - 1, sizeof y);
-            v[ch] = __builtin_shuffle(y, *back);
+            v[ch] = rv_permute8(y, *back);
         }
     } else {
         float tile[RV_SOA_PLANES][8];

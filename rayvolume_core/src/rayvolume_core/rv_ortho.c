@@ -221,7 +221,7 @@ int rv_run_ortho(rv_job *j)
     g->slice[1] = rv_alloc_lines((size_t)g->sa * g->sb * sizeof(rv_cell));
     int rc = -1;
     if (g->slice[0] && g->slice[1]) rc = rv_parallel(j, j->nthreads, subgrid_task, &arg);
-    free(g->slice[0]);
-    free(g->slice[1]);
+    rv_free_lines(g->slice[0]);
+    rv_free_lines(g->slice[1]);
     return rc;
 }

@@ -3,7 +3,6 @@
  * its ray (from the true eye) crossed shell n - 1.  Within one octant the shell is the triangle
  * s.x = n with s the octant's signs, and its lattice points are the integer (a, b, c) >= 0 with
  * a + b + c = n, placed at e0 + s * (a, b, c). */
-#include <pthread.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -308,9 +307,9 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 long nfb = rv_row_run_cubic(j, &rc, n, y0, y1, lo[2], hi[2], fb, fb_dz);
                 for (long q = 0; q < nfb; q++) {
                     batch_add(j, g, n, dx, fb[q], fb_dz[q], bt);
-                    if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                    if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
                 }
-                rv_batch_run(j, bt);
+                RV_PICK(rv_batch_run)(j, bt);
                 bt->cnt = 0;
                 continue;
             }
@@ -332,20 +331,20 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 }
                 if (rz <= hi[2] && rz >= lo[2]) {
                     batch_add(j, g, n, dx, dy, rz, bt);
-                    if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                    if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
                 }
                 if (rz > 0 && -rz >= lo[2] && -rz <= hi[2]) {
                     batch_add(j, g, n, dx, dy, -rz, bt);
-                    if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+                    if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
                 }
             }
             /* batches never span rows: their make-up, and so the result, is the same for any
              * number of threads */
-            rv_batch_run(j, bt);
+            RV_PICK(rv_batch_run)(j, bt);
             bt->cnt = 0;
         }
         }
-        rv_batch_run(j, bt);
+        RV_PICK(rv_batch_run)(j, bt);
         bt->cnt = 0;
         rv_barrier_wait(bar);
     }
@@ -641,9 +640,9 @@ static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *
             long b = fb[q], c = M - a - b;
             batch_add_sub(j, g, sa, m, fs, a, b, c, &row_cells[b - fc->lo[1]], &row_rad[b - fc->lo[1]],
                           sub_voxel(j, g, fs, a, b, c), bt);
-            if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+            if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
         }
-        rv_batch_run(j, bt);
+        RV_PICK(rv_batch_run)(j, bt);
         bt->cnt = 0;
         return;
     }
@@ -653,7 +652,7 @@ static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *
         const long outv = sub_voxel(j, g, fs, a, b, c);
         if (m > RV_EXACT_SUBSHELLS) {
             batch_add_sub(j, g, sa, m, fs, a, b, c, out, &row_rad[b - fc->lo[1]], outv, bt);
-            if (bt->cnt == RV_BATCH) { rv_batch_run(j, bt); bt->cnt = 0; }
+            if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
             continue;
         }
         exact_sub_point(j, g, fs, a, b, c, out);
@@ -665,7 +664,7 @@ static void sub_row(rv_job *j, const sub_arg *sa, long m, int fi, long a, long *
         }
     }
     /* batches never span rows: same result for any number of threads */
-    rv_batch_run(j, bt);
+    RV_PICK(rv_batch_run)(j, bt);
     bt->cnt = 0;
 }
 
@@ -767,10 +766,10 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 /* The face arrays are kept between builds, as the padded cells are (_core.c): fresh pages cost
  * a fault and a zeroing pass per 4 KiB, about a tenth of a sub-grid build. */
 static struct {
-    pthread_mutex_t lock;
+    rv_mutex lock;
     void *block;
     size_t size;
-} face_cache = {PTHREAD_MUTEX_INITIALIZER, NULL, 0};
+} face_cache = {RV_MUTEX_INIT, NULL, 0};
 
 int rv_persp_subgrid(rv_job *j)
 {
@@ -786,10 +785,10 @@ int rv_persp_subgrid(rv_job *j)
         need += 2 * (size_t)sa.face[fi].wa * sa.face[fi].wb * (sizeof(rv_cell) + sizeof(float));
     }
     void *block = NULL;
-    int cached = pthread_mutex_trylock(&face_cache.lock) == 0;
+    int cached = rv_mutex_trylock(&face_cache.lock);
     if (cached) {
         if (face_cache.size < need || face_cache.size > 4 * need) {
-            free(face_cache.block);
+            rv_free_lines(face_cache.block);
             face_cache.block = rv_alloc_lines(need ? need : 1);
             face_cache.size = face_cache.block ? need : 0;
         }
@@ -820,8 +819,8 @@ int rv_persp_subgrid(rv_job *j)
         }
         rc = rv_parallel(j, j->nthreads, sub_task, &sa);
     }
-    if (cached) pthread_mutex_unlock(&face_cache.lock);
-    else free(block);
+    if (cached) rv_mutex_unlock(&face_cache.lock);
+    else rv_free_lines(block);
     free(sa.next);
     return rc;
 }

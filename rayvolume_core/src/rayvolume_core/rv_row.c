@@ -3,7 +3,8 @@
  * A row is the shell's voxels with one x offset from e0 (both z signs).  Every stage runs over the
  * whole row in structure-of-arrays form: geometry in double, stencil gathers by 32-bit index, then
  * the shifts, blend and step in float, so the compiler vectorizes each loop, and a build for a CPU
- * with AVX2 or AVX-512 uses them (function clones picked at load time).
+ * with AVX2 or AVX-512 uses them (this file is built per CPU level, one picked at load time:
+ * rv_platform.h).
  *
  * Same scheme as rv_batch.c's general path (the reference for cubic and the sub-grid), with
  * differences that change only rounding: the linear kernel computes the distances of its stencil
@@ -66,8 +67,9 @@ static inline __attribute__((always_inline)) void shift_stencils(float sv[3][8][
         }
 }
 
-RV_CLONES
-static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
+RV_LEVELS(void, row_chunk, (rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt));
+
+void RV_ISA(row_chunk)(rv_job *j, const rv_row_ctx *c, long n, const long *dy, const long *dz, int cnt)
 {
     rv_row_geo G;
     const double *g = j->g;
@@ -194,6 +196,7 @@ static void row_chunk(rv_job *j, const rv_row_ctx *c, long n, const long *dy, co
     }
 }
 
+#if RV_ISA_LEVEL == 0
 void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long zlo, long zhi)
 {
     long dy[RV_ROW], dz[RV_ROW];
@@ -214,14 +217,15 @@ void rv_row_run(rv_job *j, const rv_row_ctx *c, long n, long y0, long y1, long z
             if (rz <= zhi && rz >= zlo) {
                 dy[cnt] = y;
                 dz[cnt++] = rz;
-                if (cnt == RV_ROW) { row_chunk(j, c, n, dy, dz, cnt); cnt = 0; }
+                if (cnt == RV_ROW) { RV_PICK(row_chunk)(j, c, n, dy, dz, cnt); cnt = 0; }
             }
             if (rz > 0 && -rz >= zlo && -rz <= zhi) {
                 dy[cnt] = y;
                 dz[cnt++] = -rz;
-                if (cnt == RV_ROW) { row_chunk(j, c, n, dy, dz, cnt); cnt = 0; }
+                if (cnt == RV_ROW) { RV_PICK(row_chunk)(j, c, n, dy, dz, cnt); cnt = 0; }
             }
         }
     }
-    if (cnt) row_chunk(j, c, n, dy, dz, cnt);
+    if (cnt) RV_PICK(row_chunk)(j, c, n, dy, dz, cnt);
 }
+#endif

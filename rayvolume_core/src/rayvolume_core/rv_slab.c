@@ -11,7 +11,6 @@
  * threads take slabs in order, each waiting on its predecessor's progress: the result does not
  * depend on the number of threads. */
 #include <limits.h>
-#include <sched.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -41,7 +40,7 @@ static void wait_for(const rv_slab_plan *p, int u, long n)
     if (u < 0) return;
     unsigned spins = 0;
     while (atomic_load_explicit(&p->done[u], memory_order_acquire) < n)
-        if (++spins > 200u) sched_yield();
+        if (++spins > 200u) rv_yield();
 }
 
 static void copy_slab(rv_job *j, long x)

@@ -18,6 +18,7 @@
 #include "rv_row.h"
 #include "rv_subrow.h"
 
+#if RV_ISA_LEVEL == 0
 int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax, int edges)
 {
     s->edges = edges;
@@ -42,9 +43,10 @@ int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax, int edges)
 
 void rv_subrow_soa_free(rv_subrow_soa *s)
 {
-    free(s->data);
+    rv_free_lines(s->data);
     s->data = NULL;
 }
+#endif
 
 /* Column col of a row's planes: the previous shell's point (ap, bp, Mq - ap - bp) with one
  * negative coordinate, unfolded onto the neighbouring octant's face (rv_unfold, as the general
@@ -101,7 +103,6 @@ static void soa_edges(const rv_subrow_ctx *c, long Mq, long ap, float *row, int 
 
 /* Row ap of the previous shell (3 (m - 1)) as channel planes: the pointer to column 0 (b = lo1)
  * of the first plane. */
-RV_CLONES
 static const float *soa_row(const rv_subrow_ctx *c, long ap)
 {
     rv_subrow_soa *s = c->soa;
@@ -188,8 +189,9 @@ RV_AI void own_medium(const float *cf, const int32_t *cbase, const float *wy, co
     }
 }
 
-RV_CLONES
-static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long *fb_b)
+RV_LEVELS(long, sub_chunk, (rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long *fb_b));
+
+long RV_ISA(sub_chunk)(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long *fb_b)
 {
     const double *g = j->g;
     const double f0 = c->f[0], f1 = c->f[1], f2 = c->f[2];
@@ -465,13 +467,14 @@ static long sub_chunk(rv_job *j, const rv_subrow_ctx *c, long b0, int cnt, long 
     return nfb;
 }
 
+#if RV_ISA_LEVEL == 0
 long rv_subrow_run(rv_job *j, const rv_subrow_ctx *c, long b0, long b1, long *fb_b)
 {
     long nfb = 0;
     const long M = 3 * c->m, a = c->a;
     for (long bc = b0; bc <= b1; bc += RV_ROW) {
         int cnt = (int)(b1 - bc + 1 < RV_ROW ? b1 - bc + 1 : RV_ROW);
-        nfb += sub_chunk(j, c, bc, cnt, fb_b + nfb);
+        nfb += RV_PICK(sub_chunk)(j, c, bc, cnt, fb_b + nfb);
         /* voxels: written once, from the octant that owns them (+ on zero axes); in a row with a
          * a multiple of 3, every third b is one, and then so is c = 3 m - a - b */
         if (a % 3 || (a == 0 && c->fs[0] < 0)) continue;
@@ -487,3 +490,4 @@ long rv_subrow_run(rv_job *j, const rv_subrow_ctx *c, long b0, long b1, long *fb
     }
     return nfb;
 }
+#endif

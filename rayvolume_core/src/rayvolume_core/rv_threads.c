@@ -1,7 +1,5 @@
 /* A tiny fork-join pool with a spinning barrier: the wavefront needs one barrier per shell,
  * hundreds per build, so a futex round trip per shell would cost more than the shell. */
-#include <pthread.h>
-#include <sched.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 
@@ -23,7 +21,7 @@ void rv_barrier_wait(rv_barrier *b)
     }
     unsigned spins = 0;
     while (atomic_load_explicit(&b->phase, memory_order_acquire) == phase) {
-        if (++spins > 2000u) sched_yield();
+        if (++spins > 2000u) rv_yield();
     }
 }
 
@@ -36,13 +34,12 @@ typedef struct {
     int tid, nth;
 } rv_worker;
 
-static void *rv_worker_main(void *p)
+static void rv_worker_main(void *p)
 {
     rv_worker *w = p;
     int go;
-    while ((go = atomic_load_explicit(w->go, memory_order_acquire)) == 0) sched_yield();
+    while ((go = atomic_load_explicit(w->go, memory_order_acquire)) == 0) rv_yield();
     if (go > 0) w->fn(w->job, w->tid, w->nth, w->bar, w->arg);
-    return NULL;
 }
 
 int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg)
@@ -53,7 +50,7 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg)
     atomic_init(&bar.phase, 0);
     bar.n = nth;
     rv_worker *ws = calloc((size_t)nth, sizeof *ws);
-    pthread_t *th = calloc((size_t)nth, sizeof *th);
+    rv_thread *th = calloc((size_t)nth, sizeof *th);
     if (!ws || !th) {
         free(ws);
         free(th);
@@ -64,13 +61,13 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg)
     int started = 1;
     for (int t = 0; t < nth; t++) ws[t] = (rv_worker){job, fn, arg, &bar, &go, t, nth};
     for (int t = 1; t < nth; t++) {
-        if (pthread_create(&th[t], NULL, rv_worker_main, &ws[t]) != 0) break;
+        if (rv_thread_start(&th[t], rv_worker_main, &ws[t]) != 0) break;
         started++;
     }
     if (started < nth) {
         /* Fewer threads than asked for: send the started ones home and work alone. */
         atomic_store_explicit(&go, -1, memory_order_release);
-        for (int t = 1; t < started; t++) pthread_join(th[t], NULL);
+        for (int t = 1; t < started; t++) rv_thread_join(&th[t]);
         free(ws);
         free(th);
         bar.n = 1;
@@ -79,7 +76,7 @@ int rv_parallel(rv_job *job, int nth, rv_task fn, void *arg)
     }
     atomic_store_explicit(&go, 1, memory_order_release);
     fn(job, 0, nth, &bar, arg);
-    for (int t = 1; t < nth; t++) pthread_join(th[t], NULL);
+    for (int t = 1; t < nth; t++) rv_thread_join(&th[t]);
     free(ws);
     free(th);
     return 0;

@@ -1,7 +1,7 @@
 """Cost of several volumes (issue 6): one volume vs two separate vs two joined into one grid vs
 the paper's translucent slices (B drawn as slices inside A's ray-volume).
 
-    .venv/bin/python tests/addon/bench_multi_volume.py
+    .venv/bin/python benchmarks/bench_multi_volume.py
 
 Cloud A 96^3 (voxel 0.03), cloud B 64^3 (voxel 0.05, rotated, scaled) through it. Per case:
 voxels built, time of a frame whose camera moved (reading + resampling, core, upload; the joint
@@ -17,8 +17,8 @@ import tempfile
 import time
 import tracemalloc
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:0] = [os.path.dirname(os.path.dirname(HERE)), HERE]
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]    # the add-on, and the tests' scenes.py
 
 import bpy  # noqa: E402
 

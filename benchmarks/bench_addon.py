@@ -1,6 +1,6 @@
 """Per-frame cost outside the core, 128^3 volume (a benchmark script, not a test).
 
-    .venv/bin/python tests/addon/bench_addon.py [rounds]
+    .venv/bin/python benchmarks/bench_addon.py [rounds]
 
 A 2-file VDB sequence (126^3 balls, box about 116^3 voxels) with a moving camera. Per build it
 prints reading (grids + material evaluation), core (linear build, no culling), upload (atlas
@@ -15,8 +15,8 @@ import sys
 import tempfile
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:0] = [os.path.dirname(os.path.dirname(HERE)), HERE]
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "addon")]    # the add-on, and the tests' scenes.py
 
 import bpy  # noqa: E402
 

@@ -118,6 +118,12 @@ def test_rgb_extinction_broadcasts():
 from addon.logic import slices  # noqa: E402
 
 
+def test_the_host_is_the_largest_box_ties_to_the_first():
+    assert slices.choose_host(["a", "b", "c"], [2.0, 5.0, 1.0]) == ["b", "a", "c"]
+    assert slices.choose_host(["a", "b", "c"], [3.0, 1.0, 3.0]) == ["a", "b", "c"]
+    assert slices.choose_host(["a", "b"], [1.0, 1.0 + 1e-9]) == ["b", "a"]
+
+
 def _camera(eye, target):
     f = np.asarray(target, float) - eye
     f /= np.linalg.norm(f)

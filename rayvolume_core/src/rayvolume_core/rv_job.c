@@ -1,0 +1,234 @@
+/* A build without Python: the padded cells filled from the inputs, the working arrays (kept between
+ * builds), and the kernel that fits the job.  _core.c is the Python glue around these; the platform
+ * test driver (tests/platform/driver.c) calls them directly. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "rv_common.h"
+
+/* Copy the medium into the padded cells, and reset the zero-medium padding (t = 1, C = 0);
+ * returns the flat index of the first invalid voxel and which input it was in (1: extinction,
+ * 2: emission), or -1. */
+static const rv_cell empty_cell = {{0.0f, 0.0f, 0.0f}, 1.0f, 0.0f, {0.0f, 0.0f, 0.0f}};
+
+/* A voxel's medium (extinction, emission RGB) as one 16-byte vector: emission's three floats
+ * loaded with the one before them, whose place the extinction takes (z >= 1 of a row, so that the
+ * load stays inside the array); one vector store instead of four scalar ones. */
+static inline rv_v4 medium_of(const float *ext, const float *emi, long v)
+{
+    rv_v4 m;
+    memcpy(&m, emi + 3 * v - 1, sizeof m);
+    m[0] = ext[v];
+    return m;
+}
+
+/* First invalid value of one row (nz voxels), or -1; which = 1: extinction, 2: emission. */
+static long row_first_bad(const float *ext, const float *emi, long nz, int *which)
+{
+    int ok = 1;
+    for (long z = 0; z < nz; z++) ok &= ext[z] >= 0.0f && ext[z] <= FLT_MAX;
+    for (long z = 0; z < 3 * nz; z++) ok &= emi[z] >= 0.0f && emi[z] <= FLT_MAX;
+    if (ok) return -1;
+    for (long z = 0; z < nz; z++) {
+        if (!(ext[z] >= 0.0f && ext[z] <= FLT_MAX)) { *which = 1; return z; }
+        for (int ch = 0; ch < 3; ch++)
+            if (!(emi[3 * z + ch] >= 0.0f && emi[3 * z + ch] <= FLT_MAX)) { *which = 2; return z; }
+    }
+    return -1;
+}
+
+long rv_fill(rv_job *j, const float *ext, const float *emi, long x0, long x1, int write, int *which)
+{
+    for (long x = x0; x < x1; x++)
+        for (long y = -1; y <= j->ny; y++) {
+            rv_cell *row = &j->cells[rv_idx(j, x, y, -1)];
+            float *mrow = j->med ? j->med + 4 * rv_idx(j, x, y, -1) : NULL;
+            if (x < 0 || y < 0 || x == j->nx || y == j->ny) {
+                if (write && mrow)
+                    memset(mrow, 0, 4 * sizeof(float) * (size_t)j->pz);
+                else if (write)
+                    for (long z = 0; z < j->pz; z++) row[z] = empty_cell;
+                continue;
+            }
+            long v = ((long)x * j->ny + y) * j->nz;
+            long bad = row_first_bad(ext + v, emi + 3 * v, j->nz, which);
+            if (bad >= 0) return v + bad;
+            if (!write) continue;
+            if (mrow) {
+                memset(mrow, 0, 4 * sizeof(float));
+                memset(mrow + 4 * (j->pz - 1), 0, 4 * sizeof(float));
+                mrow += 4;
+                mrow[0] = ext[v];
+                memcpy(mrow + 1, emi + 3 * v, 3 * sizeof(float));
+                for (long z = 1; z < j->nz; z++) {
+                    rv_v4 m = medium_of(ext, emi, v + z);
+                    memcpy(mrow + 4 * z, &m, sizeof m);
+                }
+                continue;
+            }
+            row[0] = empty_cell;
+            row[j->pz - 1] = empty_cell;
+            row++;
+            row[0] = empty_cell;
+            row[0].phi = ext[v];
+            memcpy(row[0].psi, emi + 3 * v, 3 * sizeof(float));
+            const rv_v4 start = {0.0f, 0.0f, 0.0f, 1.0f};     /* C = 0, t = 1 */
+            for (long z = 1; z < j->nz; z++) {
+                rv_v4 m = medium_of(ext, emi, v + z);
+                memcpy(row[z].c, &start, sizeof start);
+                memcpy(&row[z].phi, &m, sizeof m);
+            }
+        }
+    return -1;
+}
+
+typedef struct {
+    const float *ext, *emi;
+    long bad[256];
+    int which[256];
+} fill_arg;
+
+static void fill_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    (void)bar;
+    fill_arg *a = argp;
+    long span = j->nx + 2;
+    long x0 = -1 + span * tid / nth, x1 = -1 + span * (tid + 1) / nth;
+    a->which[tid] = 0;
+    a->bad[tid] = rv_fill(j, a->ext, a->emi, x0, x1, 1, &a->which[tid]);
+}
+
+/* Parallel fill; the first invalid voxel in memory order is the one reported. */
+static long fill_all(rv_job *j, const float *ext, const float *emi, int *which)
+{
+    fill_arg a;
+    a.ext = ext;
+    a.emi = emi;
+    int nth = j->nthreads > 256 ? 256 : j->nthreads;
+    if (j->nx + 2 < nth) nth = 1;
+    for (int t = 0; t < nth; t++) a.bad[t] = -1;
+    if (rv_parallel(j, nth, fill_task, &a) != 0) return rv_fill(j, ext, emi, -1, j->nx + 1, 1, which);
+    for (int t = 0; t < nth; t++)
+        if (a.bad[t] >= 0) {
+            *which = a.which[t];
+            return a.bad[t];
+        }
+    return -1;
+}
+
+/* The padded working arrays are kept between builds: a fly-through rebuilds the same grid every
+ * frame, and fresh pages cost the kernel a zeroing pass and a fault per 4 KiB. */
+static struct {
+    rv_mutex lock;
+    void *cells, *rad;
+    size_t ncell;
+} cache = {RV_MUTEX_INIT, NULL, NULL, 0};
+
+static int take_buffers(rv_job *j, size_t ncell)
+{
+    if (rv_mutex_trylock(&cache.lock)) {
+        if (cache.ncell < ncell || cache.ncell > 4 * ncell) {
+            rv_free_lines(cache.cells);
+            free(cache.rad);
+            cache.cells = rv_alloc_lines(ncell * sizeof(rv_cell));
+            cache.rad = malloc(ncell * sizeof(float));
+            cache.ncell = (cache.cells && cache.rad) ? ncell : 0;
+            if (!cache.ncell) {
+                rv_free_lines(cache.cells);
+                free(cache.rad);
+                cache.cells = cache.rad = NULL;
+                rv_mutex_unlock(&cache.lock);
+                return -1;
+            }
+        }
+        j->cells = cache.cells;
+        j->rad = cache.rad;
+        return 1;   /* holds the lock until give_buffers */
+    }
+    /* another build (another Python thread) has the cache: work on private arrays */
+    j->cells = rv_alloc_lines(ncell * sizeof(rv_cell));
+    j->rad = malloc(ncell * sizeof(float));
+    if (!j->cells || !j->rad) {
+        rv_free_lines(j->cells);
+        free(j->rad);
+        j->cells = NULL;
+        j->rad = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+static void give_buffers(rv_job *j, int cached)
+{
+    if (cached == 1) rv_mutex_unlock(&cache.lock);
+    else if (cached == 0) {
+        rv_free_lines(j->cells);
+        free(j->rad);
+    }
+    j->cells = NULL;
+    j->rad = NULL;
+}
+
+void rv_job_setup(rv_job *j, const long shape[3], const double view[3], int ortho, int interp, int subgrid,
+                  int correct, int threads, double clip_start, double clip_end, int exact)
+{
+    const double *m = j->m;
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            j->g[3 * r + c] = m[r] * m[c] + m[3 + r] * m[3 + c] + m[6 + r] * m[6 + c];
+
+    j->nx = (int)shape[0];
+    j->ny = (int)shape[1];
+    j->nz = (int)shape[2];
+    j->px = j->nx + 2;
+    j->py = j->ny + 2;
+    j->pz = j->nz + 2;
+    j->ortho = ortho;
+    memcpy(ortho ? j->dir : j->eye, view, 3 * sizeof(double));
+    j->interp = interp;
+    j->subgrid = subgrid;
+    j->correct = correct;
+    j->nthreads = threads > 0 ? (threads > 256 ? 256 : threads) : rv_cpu_count();
+    j->clip_start = clip_start;
+    j->clip_end = clip_end;
+    j->clipped = clip_start > 0.0 || clip_end < 1e300;
+    /* the slab-order kernel fills each slab just before it runs, while it is in cache */
+    j->slab_fill = !exact && !ortho && rv_persp_slab_order(j);
+}
+
+int rv_job_buffers(rv_job *j, int exact)
+{
+    size_t ncell = (size_t)j->px * j->py * j->pz;
+    int held = take_buffers(j, ncell);
+    if (held < 0) return -1;
+    /* the perspective sub-grid reads only the medium from the voxels */
+    j->med = !exact && !j->ortho && j->subgrid == 3 ? (float *)j->cells : NULL;
+    j->stage = j->med ? j->med + 4 * ncell : NULL;     /* 4 floats per voxel of the 8 of a cell */
+    return held;
+}
+
+void rv_job_release(rv_job *j, int held)
+{
+    give_buffers(j, held);
+}
+
+int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad, int *which)
+{
+    int rc = 0;
+    *which = 0;
+    if (j->slab_fill) {
+        /* the kernel fills and checks each slab as it goes; a bad input is located afterwards */
+        atomic_init(&j->input_bad, 0);
+        rc = rv_run_persp(j);
+        *bad = atomic_load(&j->input_bad) ? rv_fill(j, j->src_ext, j->src_emi, 0, j->nx, 0, which) : -1;
+    } else {
+        *bad = fill_all(j, j->src_ext, j->src_emi, which);
+        if (*bad < 0) {
+            if (exact && points) rc = rv_run_exact_at(j, points, npts);
+            else if (exact) rc = rv_run_exact(j);
+            else if (j->ortho) rc = rv_run_ortho(j);
+            else rc = rv_run_persp(j);
+        }
+    }
+    return rc;
+}
