@@ -6,7 +6,8 @@ The Blender layer is imported by register(), not here, so that `import addon.log
 
 
 def _modules():
-    from .blender import compare_cycles, handlers, lights_panel, lights_props, operators, panel, props
+    from .blender import handlers, lights_props, props
+    from .blender.ui import compare_cycles, lights_panel, operators, panel
     return (props, lights_props, operators, compare_cycles, panel, lights_panel, handlers)
 
 

@@ -24,7 +24,8 @@ import bpy  # noqa: E402
 
 import addon  # noqa: E402
 import scenes as S  # noqa: E402
-from addon.blender import names, scene_setup, volume_slices  # noqa: E402
+from addon.blender import names, scene_setup  # noqa: E402
+from addon.blender.build import volume_slices  # noqa: E402
 
 
 def _frame(scene, move):

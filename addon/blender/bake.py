@@ -8,8 +8,9 @@ import os
 import bpy
 import numpy as np
 
-from . import handlers, names, scene_setup, volume_slices
-from .volume_update import RGB_IMAGE
+from . import handlers, names, scene_setup
+from .build import volume_slices
+from .build.volume_update import RGB_IMAGE
 
 KINDS = ("atlas", RGB_IMAGE)   # the atlas, and the RGB transmittance one where absorption is coloured
 

@@ -2,7 +2,8 @@
 import bpy
 from bpy.app.handlers import persistent
 
-from . import names, scene_setup, volume_slices
+from . import names, scene_setup
+from .build import volume_slices
 
 _busy = False   # our own image/mesh writes trigger depsgraph updates; do not recurse into them
 

@@ -4,8 +4,9 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import (joint_volumes, mesh_index, names, node_groups, shadows, volume_slices, volume_update,
-               wrap_materials)
+from . import names
+from .build import joint_volumes, shadows, volume_slices, volume_update
+from .shading import mesh_index, node_groups, wrap_materials
 
 last_errors = []     # from handler runs (no operator to report to); shown in the panel
 

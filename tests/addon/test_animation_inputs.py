@@ -4,7 +4,7 @@ import numpy as np
 from mathutils import Vector
 
 import scenes as S
-from addon.blender import grids_read, volume_update
+from addon.blender.build import grids_read, volume_update
 
 
 def _pixels():

@@ -9,7 +9,8 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 import scenes as S
-from addon.blender import grids_read, material_read
+from addon.blender.build import grids_read
+from addon.blender.shading import material_read
 from addon.logic import blackbody, material_eval
 
 TEMPS = (1000.0, 1500.0, 2500.0, 4000.0, 6500.0, 10000.0, 15000.0)

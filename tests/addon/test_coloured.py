@@ -7,7 +7,9 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender import names, node_groups, volume_update
+from addon.blender import names
+from addon.blender.build import volume_update
+from addon.blender.shading import node_groups
 from addon.logic import material_eval
 
 MIN_PSNR = 38.0

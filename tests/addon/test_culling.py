@@ -54,7 +54,7 @@ def test_culled_build_matches_full_build_inside_the_view(addon_on, tmp_path, ort
     print(f"\n[culling, {'ortho' if ortho else 'perspective'}] built {built} of {total} voxels")
     assert built < 0.6 * total
     dg = bpy.context.evaluated_depsgraph_get()
-    from addon.blender import grids_read
+    from addon.blender.build import grids_read
     data = grids_read.read(fog, dg, {"density"})
     a2w = camera_math.array_to_world(fog.matrix_world, data["matrix_object"], data["origin"])
     a2cam = np.linalg.inv(camera_math.as_matrix(cam.matrix_world)) @ a2w

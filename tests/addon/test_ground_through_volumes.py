@@ -9,7 +9,8 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender import scene_setup, wrap_materials
+from addon.blender import scene_setup
+from addon.blender.shading import wrap_materials
 from test_lighting import cloud_material, diffuse_material, light, single_scattering
 
 W, H = 160, 90

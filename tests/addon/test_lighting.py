@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender import lights_update, volume_update
+from addon.blender.build import lights_update, volume_update
 
 MIN_PSNR = 35.0
 

@@ -1,9 +1,10 @@
-"""Per-mesh double-precision object -> index maps (addon/blender/mesh_index.py)."""
+"""Per-mesh double-precision object -> index maps (addon/blender/shading/mesh_index.py)."""
 import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender import mesh_index, names
+from addon.blender import names
+from addon.blender.shading import mesh_index
 from addon.logic import camera_math
 
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import scenes as S
-from addon.blender import names, scene_setup, volume_slices, volume_update
+from addon.blender import names, scene_setup
+from addon.blender.build import volume_slices, volume_update
 
 MIN_PSNR = 38.0
 W, H = 128, 72

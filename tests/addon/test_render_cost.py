@@ -8,7 +8,8 @@ casters). A wrapped opaque surface must therefore carry none; a translucent one 
 import bpy
 
 import scenes as S
-from addon.blender import names, wrap_materials
+from addon.blender import names
+from addon.blender.shading import wrap_materials
 
 
 def _reaches(node, bl_idname, ours_only=False, tree_ours=False, seen=None):
@@ -104,7 +105,7 @@ def test_a_wrap_from_an_older_version_is_renewed(addon_on, tmp_path):
 def test_the_panel_names_the_users_settings_that_cost(addon_on, tmp_path):
     """The world's sun shadow (a second shadow update per sample with the blended hull) and a
     translucent surface's Transparent Shadows are the user's to change: the panel says so."""
-    from addon.blender import panel
+    from addon.blender.ui import panel
     opaque, glass, ground = _scene(tmp_path)
     scene = bpy.context.scene
     scene.world = bpy.data.worlds.new("World")

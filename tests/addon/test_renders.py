@@ -138,7 +138,7 @@ def test_far_from_origin_renders_like_at_origin(addon_on, tmp_path):
     far = S.render_exr(scene, tmp_path / "far.exr")
     p = S.psnr(far, at_origin)
     # The same frame with the mesh sampling through the GPU's world position (no per-mesh map).
-    from addon.blender import mesh_index
+    from addon.blender.shading import mesh_index
     assert all(k in cube for k in mesh_index.keys(fog.name))
     scene.rayvolume.enabled = False     # keep the handlers from writing the map back
     mesh_index.clear([cube])

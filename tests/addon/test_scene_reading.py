@@ -6,9 +6,9 @@ import pytest
 from mathutils import Vector
 
 import scenes as S
-from addon.blender import grids_read
+from addon.blender.build import grids_read
 from addon.logic import camera_math, material_eval
-from addon.blender.material_read import describe
+from addon.blender.shading.material_read import describe
 
 
 def _eye_world_check(obj, cam, vdb_path):

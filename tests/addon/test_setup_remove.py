@@ -4,7 +4,8 @@ import time
 import bpy
 
 import scenes as S
-from addon.blender import handlers, names, scene_setup, volume_update
+from addon.blender import handlers, names, scene_setup
+from addon.blender.build import volume_update
 
 COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "images", "collections", "actions",
                "volumes", "cameras", "textures", "worlds")

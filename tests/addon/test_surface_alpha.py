@@ -1,4 +1,4 @@
-"""Translucency of user meshes read from their shader trees (addon/blender/surface_alpha.py)."""
+"""Translucency of user meshes read from their shader trees (addon/blender/shading/surface_alpha.py)."""
 import bpy
 
 import scenes as S

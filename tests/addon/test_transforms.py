@@ -14,7 +14,7 @@ import numpy as np
 from mathutils import Matrix
 
 import scenes as S
-from addon.blender import volume_update
+from addon.blender.build import volume_update
 
 W, H = 96, 54
 MIN_PSNR = 48.0

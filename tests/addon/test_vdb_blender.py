@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import scenes as S
-from addon.blender import grids_read
+from addon.blender.build import grids_read
 from addon.logic import vdb_io
 
 

@@ -79,10 +79,10 @@ def cycles(edges):
 
 def test_the_graph_sees_imports_inside_functions():
     g = graph()
-    assert "addon.logic.atlas" in g["addon.blender.node_groups"][0]
-    assert "bpy" in g["addon.blender.node_groups"][1]
+    assert "addon.logic.atlas" in g["addon.blender.shading.node_groups"][0]
+    assert "bpy" in g["addon.blender.shading.node_groups"][1]
     # grids_read imports openvdb only inside a function
-    assert "openvdb" in g["addon.blender.grids_read"][1]
+    assert "openvdb" in g["addon.blender.build.grids_read"][1]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
@@ -97,3 +97,24 @@ def test_logic_imports_neither_bpy_nor_the_blender_layer():
         if name.startswith("addon.logic"):
             assert not outside & BLENDER_ONLY, (name, outside & BLENDER_ONLY)
             assert not {m for m in inside if m.startswith("addon.blender")}, name
+
+
+# The Blender layer's folders are layers: each may import only the ones below it.
+LAYERS = [("addon.blender.ui",), ("addon.blender.scene_setup", "addon.blender.handlers", "addon.blender.bake"),
+          ("addon.blender.build",), ("addon.blender.shading",)]
+
+
+def layer_of(name):
+    for depth, prefixes in enumerate(LAYERS):
+        if any(name == p or name.startswith(p + ".") for p in prefixes):
+            return depth
+    return None
+
+
+def test_blender_layers_import_only_downwards():
+    for name, (inside, _) in graph().items():
+        mine = layer_of(name)
+        if mine is None:
+            continue
+        upward = {m for m in inside if layer_of(m) is not None and layer_of(m) < mine}
+        assert not upward, f"{name} imports a layer above it: {sorted(upward)}"

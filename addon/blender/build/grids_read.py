@@ -11,7 +11,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from ..logic import camera_math, vdb_io
+from ...logic import camera_math, vdb_io
 
 
 class GridReadError(Exception):

@@ -6,7 +6,8 @@ the material (custom property WRAP_KEY) so unwrap() restores it exactly, also af
 """
 import json
 
-from . import names, node_groups
+from . import node_groups
+from .. import names
 from . import surface_alpha
 from .material_read import active_output
 

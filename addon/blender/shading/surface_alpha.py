@@ -7,7 +7,7 @@ linked ones (alpha from a texture or attribute, a mix factor from a mask, a tran
 a texture) are rebuilt as a few Math nodes in the user's tree, tagged as ours so unwrap() removes
 them. Transparent colour is reduced to its luminance: the composite takes one t_p.
 """
-from . import names
+from .. import names
 
 _LUM = (0.2126, 0.7152, 0.0722)
 MAX_DEPTH = 16

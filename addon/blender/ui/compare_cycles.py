@@ -8,8 +8,8 @@ import bpy
 import numpy as np
 from bpy.props import IntProperty
 
-from . import names
-from ..logic import compare
+from .. import names
+from ...logic import compare
 
 DIFFERENCE_IMAGE = names.PREFIX + "compare_difference"
 

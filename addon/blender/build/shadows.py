@@ -16,9 +16,11 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from ..logic import atlas, camera_math
-from . import lights_update, names, node_groups, wrap_materials
-from .node_wiring import Wiring
+from ...logic import atlas, camera_math
+from . import lights_update
+from .. import names
+from ..shading import node_groups, wrap_materials
+from ..shading.node_wiring import Wiring
 
 SHADOW_REACH = 1.0e3     # how far below a volume (world units) meshes are wrapped to receive its shadow
 _written = {}            # volume name -> key of the T_sun last written

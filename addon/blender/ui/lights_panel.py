@@ -1,7 +1,7 @@
 """Panels for lit volumes: the light's switches (Light data tab) and per-light build stats."""
 import bpy
 
-from . import lights_update
+from ..build import lights_update
 
 
 class RAYVOLUME_PT_lighting(bpy.types.Panel):

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from ..logic import camera_math, core_call, lighting, material_eval
+from ...logic import camera_math, core_call, lighting, material_eval
 from . import grids_read
 
 light_build_count = 0   # number of light transmittance builds so far (tests and diagnostics)

@@ -11,8 +11,9 @@ import time
 
 import numpy as np
 
-from ..logic import camera_math, joint_grid, overlap, slices
-from . import names, volume_update
+from ...logic import camera_math, joint_grid, overlap, slices
+from . import volume_update
+from .. import names
 
 _joint_cache = {}   # anchor name -> (media key, JointFrame, extinction, emission) (runtime only)
 

@@ -10,8 +10,9 @@ to the world-position path in the same group. remove() deletes every property ad
 """
 import numpy as np
 
-from ..logic import camera_math
-from . import names, wrap_materials
+from ...logic import camera_math
+from . import wrap_materials
+from .. import names
 
 PREFIX = names.MESH_MAP_PREFIX
 keys = names.mesh_map_keys

@@ -1,7 +1,7 @@
 """Properties editor panel (Render tab): settings, Setup / Bake / Remove, last build times."""
 import bpy
 
-from . import names, scene_setup
+from .. import names, scene_setup
 
 
 class RAYVOLUME_PT_main(bpy.types.Panel):

@@ -7,7 +7,7 @@ transparency t_p (a Transparent BSDF that wrap_materials adds where t_p is not 0
 exists in Eevee only, which is the only engine that uses this output (the wrapped material's Eevee
 output; Cycles keeps the original).
 """
-from . import names
+from .. import names
 
 
 def build(w, gin, gout, C, t_rgb):

@@ -12,8 +12,10 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..logic import atlas, camera_math, core_call, frustum, material_eval, resample
-from . import grids_read, lights_update, material_read, mesh_index, names, node_groups, props, shadows
+from ...logic import atlas, camera_math, core_call, frustum, material_eval, resample
+from . import grids_read, lights_update, shadows
+from .. import names, props
+from ..shading import material_read, mesh_index, node_groups
 
 _last_key = {}      # volume object name -> inputs key of the last build (runtime only)
 _grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)

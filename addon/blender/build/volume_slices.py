@@ -23,9 +23,11 @@ import time
 import bpy
 import numpy as np
 
-from ..logic import atlas, camera_math, material_eval, slices
-from . import joint_volumes, mesh_index, names, node_groups, volume_update
-from .node_wiring import Wiring
+from ...logic import atlas, camera_math, material_eval, slices
+from . import joint_volumes, volume_update
+from .. import names
+from ..shading import mesh_index, node_groups
+from ..shading.node_wiring import Wiring
 
 GUESTS_KEY = "rayvolume_guests"     # on a host's hull: JSON list of the guests drawn as slices
 GUEST_KEY = "rayvolume_guest"       # on a slices object: the guest volume's name

@@ -11,8 +11,9 @@ updated in place by `set_sampler_constants`, so Eevee never recompiles shaders f
 """
 import bpy
 
-from ..logic import atlas as atlas_logic
-from . import composite_rgb, names
+from ...logic import atlas as atlas_logic
+from . import composite_rgb
+from .. import names
 from .node_wiring import Wiring
 
 

@@ -2,7 +2,7 @@
 import bpy
 from bpy.props import IntProperty, StringProperty
 
-from . import bake, scene_setup
+from .. import bake, scene_setup
 
 
 def _report_all(op, reports):

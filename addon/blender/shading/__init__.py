@@ -1,0 +1,1 @@
+"""Generated node trees: atlas lookups, composites, wrapped user materials, surface translucency."""
