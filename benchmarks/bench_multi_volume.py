@@ -25,7 +25,7 @@ import bpy  # noqa: E402
 import addon  # noqa: E402
 import scenes as S  # noqa: E402
 from addon.blender import names, scene_setup  # noqa: E402
-from addon.blender.build import volume_slices  # noqa: E402
+from addon.blender import state  # noqa: E402
 
 
 def _frame(scene, move):
@@ -63,7 +63,7 @@ def case(tmp, label, with_b, method):
                        ("volume moved", lambda: setattr(bpy.data.objects["A"], "location", (0.01, 0, 0)))):
         dt, peak = _frame(scene, move)
         rows.append((label, what, s.voxels_built, s.time_read, s.time_core, s.time_upload, dt, peak))
-        for guest, sl in volume_slices.last_stats.items() if method == "SLICES" else ():
+        for guest, sl in ((vs.name, vs.slice_stats) for vs in state.of_scene(scene).volumes.values() if vs.slice_stats) if method == "SLICES" else ():
             print(f"{label}, {what}: host {scene_setup.hulls(scene)[0][names.SOURCE_KEY]}, {guest} as "
                   f"{sl['slices']} slices of spacing {sl['spacing']:.3f}, slice update "
                   f"{sl['slice_time'] * 1e3:.1f} ms (medium atlas upload included when the guest changed), medium atlas "

@@ -8,7 +8,7 @@ import os
 import bpy
 import numpy as np
 
-from . import handlers, names, scene_setup
+from . import handlers, names, scene_setup, state
 from .build import volume_slices
 from .build.volume_update import RGB_IMAGE
 
@@ -79,15 +79,15 @@ def _keyframe_constants(grp, f):
         names.tag(grp.animation_data.action)
 
 
-def _switch_to_sequence(src, image_kind, sampler_kind, folder, start, end):
-    img = bpy.data.images.get(names.per_volume(image_kind, src))
-    if img is None or not names.tagged(img):
+def _switch_to_sequence(scene, vid, image_kind, sampler_kind, folder, start, end):
+    img = state.part(bpy.data.images, scene, vid, image_kind)
+    if img is None:
         return
     img.source = "SEQUENCE"
-    img.filepath = os.path.join(folder, f"{names.per_volume(image_kind, src)}_{start:04d}.exr")
+    img.filepath = os.path.join(folder, f"{img.name}_{start:04d}.exr")
     img.colorspace_settings.name = "Non-Color"
     img.alpha_mode = "CHANNEL_PACKED"
-    grp = bpy.data.node_groups[names.per_volume(sampler_kind, src)]
+    grp = state.part(bpy.data.node_groups, scene, vid, sampler_kind)
     for n in grp.nodes:
         if n.bl_idname == "ShaderNodeTexImage":
             n.image_user.frame_start = start
@@ -123,18 +123,17 @@ def bake(context, start, end, folder):
             scene.frame_set(f)
             handlers.update_scene(scene, context.evaluated_depsgraph_get())
             for hull in hulls:
-                src = hull[names.SOURCE_KEY]
+                vid = hull.get(names.VOLUME_KEY)
                 for image_kind, group_kinds in _BAKED:
-                    img = bpy.data.images.get(names.per_volume(image_kind, src))
-                    if img is None or not names.tagged(img):     # e.g. no volume shadow here
+                    img = state.part(bpy.data.images, scene, vid, image_kind)
+                    if img is None:     # e.g. no volume shadow here
                         continue
                     w, h = img.size
                     px = np.empty(w * h * 4, dtype=np.float32)
                     img.pixels.foreach_get(px)
-                    write_exr(os.path.join(folder, f"{names.per_volume(image_kind, src)}_{f:04d}.exr"),
-                              px.reshape(h, w, 4))
+                    write_exr(os.path.join(folder, f"{img.name}_{f:04d}.exr"), px.reshape(h, w, 4))
                     for kind in group_kinds:
-                        grp = bpy.data.node_groups.get(names.per_volume(kind, src))
+                        grp = state.part(bpy.data.node_groups, scene, vid, kind)
                         if grp is not None:
                             _keyframe_constants(grp, f)
                 written += 1
@@ -145,7 +144,7 @@ def bake(context, start, end, folder):
         wm.progress_end()
     for hull in hulls:
         for image_kind, group_kinds in _BAKED:
-            _switch_to_sequence(hull[names.SOURCE_KEY], image_kind, group_kinds[0], folder, start, end)
+            _switch_to_sequence(scene, hull.get(names.VOLUME_KEY), image_kind, group_kinds[0], folder, start, end)
     scene.rayvolume.enabled = False   # baked: the handlers must not overwrite the sequence
     scene.frame_set(keep)
     return written

@@ -13,7 +13,8 @@ def _active(scene):
     return s is not None and s.is_setup and s.enabled
 
 
-def update_scene(scene, depsgraph):
+def update_scene(scene, depsgraph, tidy=False):
+    """tidy: also remove the parts of volumes that left the scene (frame changes, not renders)."""
     global _busy
     if _busy:
         return 0
@@ -21,16 +22,31 @@ def update_scene(scene, depsgraph):
     try:
         if depsgraph is None:
             depsgraph = bpy.context.evaluated_depsgraph_get()
-        return scene_setup.refresh(scene, depsgraph)
+        return scene_setup.refresh(scene, depsgraph, tidy=tidy)
     finally:
         _busy = False
+
+
+def _rendering():
+    is_job_running = getattr(bpy.app, "is_job_running", None)
+    return bool(is_job_running and is_job_running("RENDER"))
 
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
     if not _active(scene):
         return
-    update_scene(scene, depsgraph)
+    # Removing a deleted volume's datablocks is left out while a render job runs.
+    update_scene(scene, depsgraph, tidy=not _rendering())
+
+
+@persistent
+def on_load_post(*_args):
+    # A saved file's atlases come back blank (generated images): rebuild the active scene's now.
+    scene = bpy.context.scene
+    if scene is None or not _active(scene):
+        return
+    update_scene(scene, None)
 
 
 @persistent
@@ -63,7 +79,7 @@ def on_depsgraph_update(scene, depsgraph=None):
 
 
 HANDLERS = (("frame_change_post", on_frame_change), ("render_pre", on_render_pre),
-            ("depsgraph_update_post", on_depsgraph_update))
+            ("depsgraph_update_post", on_depsgraph_update), ("load_post", on_load_post))
 
 
 def register():

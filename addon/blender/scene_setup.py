@@ -4,47 +4,52 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names
+from . import names, state
 from .build import joint_volumes, shadows, volume_slices, volume_update
 from .shading import mesh_index, node_groups, wrap_materials
 
-last_errors = []     # from handler runs (no operator to report to); shown in the panel
+def errors(scene):
+    """Problems from handler runs (no operator to report them to), shown in the panel."""
+    return state.of_scene(scene, create=False).errors
 
 
 def _collection(scene):
-    coll = bpy.data.collections.get(names.COLLECTION)
-    if coll is None:
-        coll = names.tag(bpy.data.collections.new(names.COLLECTION))
-    if coll.name not in scene.collection.children:
-        scene.collection.children.link(coll)
+    """The scene's own collection of hulls and slices (each set-up scene has one)."""
+    sid = state.identity(scene, create=True)
+    for coll in scene.collection.children:
+        if names.is_part(coll, sid, None, "collection"):
+            return coll
+    coll = state.own(bpy.data.collections.new(names.COLLECTION), scene, None, "collection")
+    scene.collection.children.link(coll)
     return coll
 
 
-def _image(obj, kind="atlas"):
-    return node_groups.data_image(obj, kind)
+def _image(scene, obj, kind="atlas"):
+    return node_groups.data_image(scene, obj, kind)
 
 
 def _rgb_image(scene, depsgraph, obj):
     """The transmittance image if the volume's absorption is coloured (created here, in setup,
     never in a handler); removes a stale one when it is grey now."""
     if volume_update.is_coloured(scene, depsgraph, obj):
-        return _image(obj, volume_update.RGB_IMAGE)
-    old = bpy.data.images.get(names.per_volume(volume_update.RGB_IMAGE, obj.name))
-    if old is not None and names.tagged(old):
+        return _image(scene, obj, volume_update.RGB_IMAGE)
+    old = state.part(bpy.data.images, scene, state.identity(obj), volume_update.RGB_IMAGE)
+    if old is not None:
         bpy.data.images.remove(old)
     return None
 
 
 def _hull(scene, obj, sampler):
+    vid = state.identity(obj, create=True)
     name = names.per_volume("hull", obj.name)
-    mesh = bpy.data.meshes.get(name)
+    mesh = state.part(bpy.data.meshes, scene, vid, "hull")
     if mesh is None:
-        mesh = names.tag(bpy.data.meshes.new(name))
+        mesh = state.own(bpy.data.meshes.new(name), scene, vid, "hull")
         mesh.from_pydata([(0.0, 0.0, 0.0)] * 8, [], camera_math.HULL_FACES)
         mesh.attributes.new(node_groups.HULL_INDEX_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
-    mat = bpy.data.materials.get(name)
+    mat = state.part(bpy.data.materials, scene, vid, "hull")
     if mat is None:
-        mat = names.tag(bpy.data.materials.new(name))
+        mat = state.own(bpy.data.materials.new(name), scene, vid, "hull")
     if not mat.use_nodes:  # always on in Blender 5, needed on 4.2
         mat.use_nodes = True
     variant = "rgb" if node_groups.RGB_OUTPUT in sampler.interface.items_tree else ""
@@ -57,11 +62,12 @@ def _hull(scene, obj, sampler):
     mat.show_transparent_back = True
     if not mesh.materials:
         mesh.materials.append(mat)
-    hull = bpy.data.objects.get(name)
+    hull = state.part(bpy.data.objects, scene, vid, "hull")
     if hull is None:
-        hull = names.tag(bpy.data.objects.new(name, mesh))
+        hull = state.own(bpy.data.objects.new(name, mesh), scene, vid, "hull")
     hull[names.SOURCE_KEY] = obj.name
-    hull.parent = obj
+    if hull.parent != obj:
+        hull.parent = obj
     hull.matrix_parent_inverse.identity()
     hull.hide_select = True
     coll = _collection(scene)
@@ -110,29 +116,44 @@ def _record_stats(scene, stats):
     s.voxels_total = sum(x["total"] for x in stats)
 
 
+def _name(hull):
+    return hull.get(names.SOURCE_KEY, hull.name)
+
+
 def setup(scene, depsgraph):
     """-> list of (level, message). Idempotent: a second run changes nothing more."""
     reports = []
     if volume_update.active_camera(scene) is None:
         return [("ERROR", f"scene '{scene.name}' has no camera: nothing set up")]
+    state.identity(scene, create=True)
+    reports.extend(("WARNING", m) for m in _tidy(scene))
     volumes = candidate_volumes(scene)
+    for copy, orig in state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"]):
+        if copy in volumes:
+            reports.append(("WARNING", f"{copy.name}: a copy of the set-up volume '{orig.name}': "
+                                       "given a ray-volume of its own"))
+    for v in volumes:
+        state.identity(v, create=True)
     if not volumes:
-        return [("WARNING", "no visible Volume object in the scene")]
+        if not hulls(scene):
+            scene.rayvolume.is_setup = False
+        return reports + [("WARNING", "no visible Volume object in the scene")]
     stats = []
     slices = scene.rayvolume.overlap_method == "SLICES"
     # Overlapping volumes share one joint ray-volume, named after the group's first member
     # (SLICES: the first member, the host, keeps its own; the others are drawn as slices in it).
     plan = joint_volumes.plan(scene, depsgraph, volumes)
-    _drop_stale(scene, {g[0].name for g in plan}, {v.name for g in plan for v in g[1:]} if slices else set())
+    _drop_stale(scene, {state.identity(g[0]) for g in plan},
+                {state.identity(v) for g in plan for v in g[1:]} if slices else set())
     for group in plan:
         obj = group[0]
         guests = group[1:] if slices else []
         try:
-            image = _image(obj)
+            image = _image(scene, obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
             image_rgb = _rgb_image(scene, depsgraph, obj)
-            sampler = node_groups.sampler_group(obj, image, image_rgb)
-            composite = node_groups.composite_group(obj, sampler)
+            sampler = node_groups.sampler_group(scene, obj, image, image_rgb)
+            composite = node_groups.composite_group(scene, obj, sampler)
             hull = _hull(scene, obj, sampler)
             joint_volumes.mark_hull(hull, [obj] if slices else group)
             volume_slices.mark_guests(hull, guests)
@@ -146,9 +167,9 @@ def setup(scene, depsgraph):
                 guest_stats.append(volume_slices.update(scene, depsgraph, obj, g, force=True))
         except volume_update.VolumeError as e:
             reports.append(("ERROR", str(e)))
-            _remove_volume(obj.name)
+            _remove_volume(scene, state.identity(obj))
             for g in guests:
-                _remove_volume(g.name)
+                _remove_volume(scene, state.identity(g))
             continue
         stats.append(st)
         stats.extend(x for x in guest_stats if x is not None)
@@ -163,71 +184,138 @@ def setup(scene, depsgraph):
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
+    elif not hulls(scene):
+        scene.rayvolume.is_setup = False
     return reports
 
 
-def _parts(volume_name):
-    for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
-                       ("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
-                       ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
-                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images),
-                       ("atlas", bpy.data.images), (volume_update.RGB_IMAGE, bpy.data.images)):
-        db = coll.get(names.per_volume(kind, volume_name))
-        if db is not None and names.tagged(db):
-            yield coll, db
+PART_COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "images")
 
 
-def _remove_slices(volume_name):
-    for kind, coll in (("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
-                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images)):
-        db = coll.get(names.per_volume(kind, volume_name))
-        if db is not None and names.tagged(db):
-            coll.remove(db)
-    volume_slices.forget(volume_name)
+def _parts(scene, volume_id):
+    """Every datablock the add-on made for this scene's volume (hull, slices, groups, images)."""
+    sid = state.identity(scene)
+    for attr in PART_COLLECTIONS:
+        coll = getattr(bpy.data, attr)
+        for db in coll:
+            if names.tagged(db) and db.get(names.SCENE_KEY) == sid and db.get(names.VOLUME_KEY) == volume_id:
+                yield coll, db
+
+
+SLICE_KINDS = ("slices", "medium_sampler", "medium")
+
+
+def _remove_slices(scene, volume_id):
+    for coll, db in [(c, d) for c, d in _parts(scene, volume_id) if d.get(names.KIND_KEY) in SLICE_KINDS]:
+        coll.remove(db)
+    vs = state.of_scene(scene).volumes.get(volume_id)
+    if vs is not None:
+        vs.slice_key = vs.medium_key = None
 
 
 def _drop_stale(scene, anchors, guests):
     """Set Up again after the groups or the overlap method changed: remove the hulls of volumes
     that are no longer a group's anchor (their meshes unwrapped first, so that they are wrapped
-    again with the right composite) and the slices of volumes that are no longer guests."""
+    again with the right composite) and the slices of volumes that are no longer guests (ids)."""
     for hull in hulls(scene):
-        src = hull[names.SOURCE_KEY]
-        if src in anchors:
-            continue
-        composite = bpy.data.node_groups.get(names.per_volume("composite", src))
+        if hull.get(names.VOLUME_KEY) not in anchors:
+            _remove_volume(scene, hull.get(names.VOLUME_KEY))
+    for o in [o for o in scene.objects if names.tagged(o) and o.get(names.KIND_KEY) == "slices"]:
+        if o.get(names.VOLUME_KEY) not in guests:
+            _remove_slices(scene, o.get(names.VOLUME_KEY))
+
+
+def _remove_volume(scene, volume_id):
+    """Everything of one volume in this scene: its composite out of the meshes' materials, its
+    datablocks, its meshes' maps, its state (the one place a volume is forgotten)."""
+    composite = state.part(bpy.data.node_groups, scene, volume_id, "composite")
+    if composite is not None:
         for mat in bpy.data.materials:
-            if composite is not None:
-                wrap_materials.detach(mat, composite)
-        _remove_volume(src)
-    for o in [o for o in bpy.data.objects if names.tagged(o) and volume_slices.GUEST_KEY in o]:
-        if o[volume_slices.GUEST_KEY] not in guests:
-            _remove_slices(o[volume_slices.GUEST_KEY])
-
-
-def _remove_volume(volume_name):
-    for coll, db in list(_parts(volume_name)):
+            wrap_materials.detach(mat, composite)
+    for coll, db in list(_parts(scene, volume_id)):
         coll.remove(db)
-    volume_update.forget(volume_name)
-    joint_volumes.forget(volume_name)
-    volume_slices.forget(volume_name)
+    if volume_id is not None:
+        mesh_index.clear(scene.objects, [volume_id])
+    state.forget(scene, volume_id)
+
+
+def _volume_materials_in_use():
+    """The volume materials of the volumes that still have a ray-volume, in any scene."""
+    used = set()
+    for sc in bpy.data.scenes:
+        by_id = state.volumes_by_id(sc)
+        for hull in hulls(sc):
+            ids = [hull.get(names.VOLUME_KEY)]
+            ids += joint_volumes.member_ids(hull) + volume_slices.guest_ids(hull)
+            for v in ids:
+                o = by_id.get(v)
+                if o is None:
+                    continue
+                used.update(s.material for s in o.material_slots if s.material is not None)
+                used.update(m for m in getattr(o.data, "materials", ()) if m is not None)
+    return used
+
+
+def _restore_volume_materials():
+    """Volume materials hidden from Eevee whose volumes have no ray-volume any more: restored."""
+    used = _volume_materials_in_use()
+    for mat in bpy.data.materials:
+        if wrap_materials.is_wrapped(mat) and not wrap_materials.composite_nodes(mat) and mat not in used:
+            wrap_materials.unwrap(mat)
+
+
+def _tidy(scene):
+    """The parts of volumes that left the scene (deleted, unlinked) are removed. -> messages."""
+    by_id = state.volumes_by_id(scene)
+    out = []
+    for hull in hulls(scene):
+        vid = hull.get(names.VOLUME_KEY)
+        if vid not in by_id:
+            out.append(f"'{_name(hull)}' is no longer in scene '{scene.name}': its ray-volume (hull, images, "
+                       "composites in the meshes' materials) was removed")
+            _remove_volume(scene, vid)
+    for o in [o for o in scene.objects if names.tagged(o) and o.get(names.KIND_KEY) == "slices"]:
+        if o.get(names.VOLUME_KEY) not in by_id:
+            out.append(f"'{o.get(volume_slices.GUEST_KEY, o.name)}' is no longer in scene '{scene.name}': "
+                       "its slices were removed")
+            _remove_volume(scene, o.get(names.VOLUME_KEY))
+    if out:
+        _restore_volume_materials()
+    return out
 
 
 def hulls(scene):
     return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
 
 
-def refresh(scene, depsgraph, force=False):
-    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt."""
+def refresh(scene, depsgraph, force=False, tidy=False):
+    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt. tidy (frame
+    changes outside renders): also remove the parts of volumes that left the scene."""
     stats = []
     errors = []
+    ss = state.of_scene(scene)
+    for copy, orig in state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"]):
+        errors.append(f"{copy.name}: a copy of the set-up volume '{orig.name}', given an identity of its own; "
+                      "run Set Up to give it its ray-volume (until then Eevee does not show it)")
+    if tidy:
+        errors.extend(_tidy(scene))
+    by_id = state.volumes_by_id(scene)
     for hull in hulls(scene):
-        obj = scene.objects.get(hull[names.SOURCE_KEY])
-        image = bpy.data.images.get(names.per_volume("atlas", hull[names.SOURCE_KEY]))
-        sampler = bpy.data.node_groups.get(names.per_volume("sampler", hull[names.SOURCE_KEY]))
-        if obj is None or image is None or sampler is None:
+        vid = hull.get(names.VOLUME_KEY)
+        obj = by_id.get(vid)
+        if obj is None:
+            errors.append(f"'{_name(hull)}' is no longer in the scene: its ray-volume is removed at the next "
+                          "frame change or Set Up")
             continue
-        members = joint_volumes.members_of(scene, hull)
+        if hull.get(names.SOURCE_KEY) != obj.name:
+            hull[names.SOURCE_KEY] = obj.name      # renamed: shown by that name
+        image = state.part(bpy.data.images, scene, vid, "atlas")
+        sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
+        if image is None or sampler is None:
+            continue
+        members = joint_volumes.members_of(scene, hull, by_id)
         if members == []:       # a member of the joint group is gone: Set Up again regroups
+            errors.append(f"{obj.name}: a volume of its joint group is gone; run Set Up to regroup")
             continue
         try:
             if members:
@@ -239,7 +327,7 @@ def refresh(scene, depsgraph, force=False):
             continue
         if st is not None:
             stats.append(st)
-        for g in volume_slices.guests_of(scene, hull):     # after the host: they read its last build
+        for g in volume_slices.guests_of(scene, hull, by_id):     # after the host: they read its last build
             try:
                 gst = volume_slices.update(scene, depsgraph, obj, g, force=force)
             except volume_update.VolumeError as e:
@@ -248,10 +336,9 @@ def refresh(scene, depsgraph, force=False):
             if gst is not None:
                 stats.append(gst)
         # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
-        mesh_index.update(scene, depsgraph, obj,
-                          bpy.data.node_groups.get(names.per_volume("composite", hull[names.SOURCE_KEY])))
+        mesh_index.update(scene, depsgraph, obj, state.part(bpy.data.node_groups, scene, vid, "composite"))
     if errors:
-        last_errors[:] = errors
+        ss.errors[:] = errors
         for e in errors:
             print("rayvolume:", e)
     if stats:
@@ -259,19 +346,45 @@ def refresh(scene, depsgraph, force=False):
     return len(stats)
 
 
+def _mine(db, sid, alone):
+    """Whether Remove in the scene `sid` deletes this tagged datablock: its own, or an untagged-
+    by-scene one (made by an older version, or bake's actions) when no other scene is set up."""
+    if not names.tagged(db):
+        return False
+    owner = db.get(names.SCENE_KEY)
+    return owner == sid or (owner is None and alone)
+
+
 def remove(scene):
-    """Restore the scene exactly: unwrap materials, delete everything tagged as ours."""
+    """Restore the scene exactly: unwrap materials, delete everything tagged as this scene's.
+    Other set-up scenes of the file keep their datablocks and wrapped materials."""
+    sid = state.identity(scene)
+    others = state.scenes_setup_besides(scene)
+    alone = not others
+    composites = [g for g in bpy.data.node_groups if _mine(g, sid, alone) and g.get(names.KIND_KEY) == "composite"]
     for mat in bpy.data.materials:
-        if wrap_materials.is_wrapped(mat):
+        if alone and wrap_materials.is_wrapped(mat):
             wrap_materials.unwrap(mat)
-    mesh_index.clear(bpy.data.objects)
+            continue
+        for g in composites:
+            wrap_materials.detach(mat, g)
+    ids = {db.get(names.VOLUME_KEY) for attr in PART_COLLECTIONS for db in getattr(bpy.data, attr)
+           if _mine(db, sid, alone)} - {None}
+    mesh_index.clear(bpy.data.objects, None if alone else ids)
     for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
-                 bpy.data.images, bpy.data.collections, bpy.data.actions):
-        for db in [d for d in coll if names.tagged(d)]:
+                 bpy.data.images, bpy.data.collections):
+        for db in [d for d in coll if _mine(d, sid, alone)]:
             coll.remove(db)
+    for act in [a for a in bpy.data.actions if names.tagged(a) and (a.users == 0 or _mine(a, sid, alone))]:
+        bpy.data.actions.remove(act)
     if scene.rayvolume.is_setup:
         scene.rayvolume.is_setup = False
-    volume_update.forget()
-    joint_volumes.forget()
-    volume_slices.forget()
-    last_errors.clear()
+    if not alone:
+        _restore_volume_materials()
+    state.forget(scene)
+    in_use = {state.identity(o) for s in others for o in s.objects}
+    for o in scene.objects:
+        if o.type == "VOLUME" and names.ID_KEY in o and state.identity(o) not in in_use:
+            del o[names.ID_KEY]
+    if names.ID_KEY in scene:
+        del scene[names.ID_KEY]

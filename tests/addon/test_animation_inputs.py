@@ -4,7 +4,8 @@ import numpy as np
 from mathutils import Vector
 
 import scenes as S
-from addon.blender.build import grids_read, volume_update
+from addon.blender.build import grids_read
+from addon.blender import state
 
 
 def _pixels():
@@ -24,13 +25,13 @@ def test_vdb_frame_sequence_is_read_per_frame(addon_on, tmp_path):
     scene.frame_set(1)
     bpy.ops.rayvolume.setup()
     a = _pixels()
-    n = volume_update.build_count
+    n = state.of_scene(bpy.context.scene).build_count
     scene.frame_set(2)
-    assert volume_update.build_count == n + 1
+    assert state.of_scene(bpy.context.scene).build_count == n + 1
     assert fog.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.grids.frame_filepath.endswith("fog_0002.vdb")
     assert not np.array_equal(a, _pixels())
     scene.frame_set(2)   # same frame again: nothing changed, nothing rebuilt
-    assert volume_update.build_count == n + 1
+    assert state.of_scene(bpy.context.scene).build_count == n + 1
 
 
 def test_active_camera_switched_by_markers(addon_on, tmp_path):

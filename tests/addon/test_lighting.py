@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender.build import lights_update, volume_update
+from addon.blender import state
 
 MIN_PSNR = 35.0
 
@@ -95,14 +95,14 @@ def test_cloud_lit_by_a_sun_from_the_side(addon_on, tmp_path):
     S.camera((1.6, -4.5, 2.2), (1.6, 1.6, 1.6))
     scene = bpy.context.scene
     _compare(scene, tmp_path, "cloud lit by a sun from the side")
-    assert lights_update.last_stats["Fog"][0]["status"] in ("built", "cached")
+    assert state.of_volume(bpy.context.scene, bpy.data.objects["Fog"]).light_stats[0]["status"] in ("built", "cached")
     # A camera move rebuilds the eye pass only: the sun's transmittance is reused.
-    n_light, n_eye = lights_update.light_build_count, volume_update.build_count
+    n_light, n_eye = state.of_scene(bpy.context.scene).light_build_count, state.of_scene(bpy.context.scene).build_count
     scene.camera.location = (0.5, -4.0, 3.0)
     S.look_at(scene.camera, (1.6, 1.6, 1.6))
     bpy.context.view_layer.update()
-    assert volume_update.build_count == n_eye + 1
-    assert lights_update.light_build_count == n_light
+    assert state.of_scene(bpy.context.scene).build_count == n_eye + 1
+    assert state.of_scene(bpy.context.scene).light_build_count == n_light
 
 
 def column(shape=(24, 24, 40), radius=0.3):

@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender.build import lights_update, volume_update
+from addon.blender import state
 from test_lighting import cloud_material, light
 
 
@@ -21,43 +21,43 @@ def test_light_builds_are_cached_and_skipped(addon_on, tmp_path):
     scene = bpy.context.scene
     sun, cam = _lit_scene(tmp_path)
     spot = light("SPOT", "AwaySpot", (0.8, 0.8, 4.0), target=(0.8, 0.8, 9.0), energy=500.0)
-    n0 = lights_update.light_build_count
+    n0 = state.of_scene(bpy.context.scene).light_build_count
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
-    assert lights_update.light_build_count == n0 + 1                    # the sun; the spot faces away
-    stats = {r["light"]: r["status"] for r in lights_update.last_stats["Fog"]}
+    assert state.of_scene(bpy.context.scene).light_build_count == n0 + 1                    # the sun; the spot faces away
+    stats = {r["light"]: r["status"] for r in state.of_volume(bpy.context.scene, bpy.data.objects["Fog"]).light_stats}
     assert stats == {"Sun": "built", "AwaySpot": "skipped: negligible"}
-    n_eye, n_light = volume_update.build_count, lights_update.light_build_count
+    n_eye, n_light = state.of_scene(bpy.context.scene).build_count, state.of_scene(bpy.context.scene).light_build_count
     for x in (0.0, 1.5):                    # a camera fly-by: eye passes only
         cam.location.x = x
         bpy.context.view_layer.update()
-    assert volume_update.build_count == n_eye + 2
-    assert lights_update.light_build_count == n_light
+    assert state.of_scene(bpy.context.scene).build_count == n_eye + 2
+    assert state.of_scene(bpy.context.scene).light_build_count == n_light
     sun.rotation_euler.z += 0.3            # the sun moves: one light build
     bpy.context.view_layer.update()
-    assert lights_update.light_build_count == n_light + 1
+    assert state.of_scene(bpy.context.scene).light_build_count == n_light + 1
     sun.data.rayvolume.use_scattering = False       # switched off: rebuilt without it, no build
     bpy.context.view_layer.update()
-    assert lights_update.light_build_count == n_light + 1
-    assert lights_update.last_stats["Fog"] == [{"light": "AwaySpot", "status": "skipped: negligible",
+    assert state.of_scene(bpy.context.scene).light_build_count == n_light + 1
+    assert state.of_volume(bpy.context.scene, bpy.data.objects["Fog"]).light_stats == [{"light": "AwaySpot", "status": "skipped: negligible",
                                                 "time": 0.0}]
     del spot
 
 
 def test_unlit_materials_build_no_light(addon_on, tmp_path):
     _lit_scene(tmp_path, material=S.fog_material())        # absorption + emission: nothing scatters
-    n0 = lights_update.light_build_count
+    n0 = state.of_scene(bpy.context.scene).light_build_count
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
-    assert lights_update.light_build_count == n0
-    assert lights_update.last_stats["Fog"][0]["status"] == "skipped: no scattering"
-    n_eye = volume_update.build_count
+    assert state.of_scene(bpy.context.scene).light_build_count == n0
+    assert state.of_volume(bpy.context.scene, bpy.data.objects["Fog"]).light_stats[0]["status"] == "skipped: no scattering"
+    n_eye = state.of_scene(bpy.context.scene).build_count
     bpy.data.objects["Sun"].location.x += 1.0       # a light move cannot change a non-scattering volume
     bpy.context.view_layer.update()
-    assert volume_update.build_count == n_eye
+    assert state.of_scene(bpy.context.scene).build_count == n_eye
     bpy.ops.rayvolume.remove()
     bpy.data.objects["Fog"].rayvolume.use_lighting = False   # per-volume switch
     bpy.data.objects["Fog"].data.materials[0] = cloud_material("C2")
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
-    assert lights_update.light_build_count == n0
+    assert state.of_scene(bpy.context.scene).light_build_count == n0
 
 
 def test_volume_shadow_setup_and_exact_remove(addon_on, tmp_path):

@@ -6,6 +6,7 @@ import scenes as S
 from addon.blender import names
 from addon.blender.shading import mesh_index
 from addon.logic import camera_math
+from addon.blender import state
 
 
 def _map(o, keys):
@@ -24,7 +25,7 @@ def test_mesh_maps_follow_the_mesh_and_are_removed(addon_on, tmp_path):
     far = S.mesh_object("cube", "Far", S.emissive_material("Blue", (0.1, 0.1, 0.8)), location=(0, 0, 0))
     S.camera((1e5 + 3, -2e5 - 3, 3e5 + 2), (1e5 + 0.6, -2e5 + 0.6, 3e5 + 0.6))
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
-    keys = mesh_index.keys(fog.name)
+    keys = mesh_index.keys(state.identity(fog))
     assert all(k in inside for k in keys) and not any(k in far for k in keys)
     # The map takes the mesh's object space to array index: the composite's own constants (volume
     # object space -> index) after the mesh's object -> volume object transform, in float64.

@@ -18,7 +18,8 @@ import pytest
 
 import scenes as S
 from addon.blender import names, scene_setup
-from addon.blender.build import volume_slices, volume_update
+from addon.blender.build import volume_slices
+from addon.blender import state
 
 MIN_PSNR = 38.0
 W, H = 128, 72
@@ -115,15 +116,15 @@ def test_two_separate_volumes_along_one_line_of_sight(addon_on, tmp_path):
     two = S.render_exr(scene, tmp_path / "two.exr")
     c = S.write_vdb(tmp_path / "c.vdb", {"density": S.ball(24, radius=0.45, soft=0.25)}, voxel_size=0.1)
     S.volume_object(c, name="CloudFar", material=bpy.data.materials["MatA"], location=(1.0, -40.0, 0.0))
-    calls = volume_update.core_calls
+    calls = state.of_scene(bpy.context.scene).core_calls
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     assert bpy.data.objects.get(names.per_volume("hull", "CloudFar")) is not None      # it is set up ...
-    assert volume_update.core_calls - calls == 2                                        # ... and not built
+    assert state.of_scene(bpy.context.scene).core_calls - calls == 2                                        # ... and not built
     assert scene.rayvolume.voxels_built < scene.rayvolume.voxels_total
     three = S.render_exr(scene, tmp_path / "three.exr")
     p_far = S.psnr(three, two)
     print(f"[far volume] image with a third volume out of view vs without: {p_far:.1f} dB; "
-          f"core builds for the three volumes: {volume_update.core_calls - calls}")
+          f"core builds for the three volumes: {state.of_scene(bpy.context.scene).core_calls - calls}")
     assert p_far >= 60.0
 
 
@@ -210,15 +211,15 @@ def test_slices_follow_the_camera_switch_methods_and_remove(addon_on, tmp_path):
     co1 = np.empty(len(sl.data.vertices) * 3, np.float32)
     sl.data.vertices.foreach_get("co", co1)
     counts = {k: len(getattr(bpy.data, k)) for k in ("objects", "meshes", "materials", "images", "node_groups")}
-    n0 = volume_slices.update_count
+    n0 = state.of_scene(bpy.context.scene).slice_updates
     scene.frame_set(2)                                     # the camera moved: new slices
-    assert volume_slices.update_count == n0 + 1
+    assert state.of_scene(bpy.context.scene).slice_updates == n0 + 1
     co2 = np.empty_like(co1)
     sl.data.vertices.foreach_get("co", co2)
     assert not np.allclose(co1, co2)
     assert {k: len(getattr(bpy.data, k)) for k in counts} == counts
     # the slices stand on planes facing the camera, inside B's box
-    st = volume_slices.last_stats["CloudB"]
+    st = state.of_volume(bpy.context.scene, bpy.data.objects["CloudB"]).slice_stats
     assert 20 <= st["slices"] <= 200
     fwd = -np.array(cam.matrix_world.col[2][:3])
     pts = (co2.reshape(-1, 3) + np.array(sl.matrix_world.translation))[: 12 * st["slices"]].reshape(st["slices"], 12, 3)

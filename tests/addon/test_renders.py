@@ -9,6 +9,7 @@ import bpy
 import numpy as np
 
 import scenes as S
+from addon.blender import state
 
 MIN_PSNR = 38.0
 
@@ -139,7 +140,7 @@ def test_far_from_origin_renders_like_at_origin(addon_on, tmp_path):
     p = S.psnr(far, at_origin)
     # The same frame with the mesh sampling through the GPU's world position (no per-mesh map).
     from addon.blender.shading import mesh_index
-    assert all(k in cube for k in mesh_index.keys(fog.name))
+    assert all(k in cube for k in mesh_index.keys(state.identity(fog)))
     scene.rayvolume.enabled = False     # keep the handlers from writing the map back
     mesh_index.clear([cube])
     cube.update_tag()

@@ -5,7 +5,7 @@ import bpy
 
 import scenes as S
 from addon.blender import handlers, names, scene_setup
-from addon.blender.build import volume_update
+from addon.blender import state
 
 COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "images", "collections", "actions",
                "volumes", "cameras", "textures", "worlds")
@@ -131,11 +131,11 @@ def test_unchanged_frame_is_skipped_and_cheap(addon_on, tmp_path):
     # Each change triggers exactly one rebuild (through the depsgraph handler, as in the viewport,
     # or through an explicit update); a repeated update afterwards rebuilds nothing.
     def changed(edit):
-        before = volume_update.build_count
+        before = state.of_scene(bpy.context.scene).build_count
         edit()
         bpy.context.view_layer.update()
         handlers.update_scene(scene, bpy.context.evaluated_depsgraph_get())
-        return volume_update.build_count - before
+        return state.of_scene(bpy.context.scene).build_count - before
 
     assert changed(lambda: setattr(cam.location, "x", cam.location.x + 0.5)) == 1
     assert changed(lambda: setattr(fog.data.materials[0].node_tree.nodes["Math"].inputs[1],

@@ -13,22 +13,23 @@ import numpy as np
 
 from ...logic import camera_math, joint_grid, overlap, slices
 from . import volume_update
-from .. import names
+from .. import names, state
 
-_joint_cache = {}   # anchor name -> (media key, JointFrame, extinction, emission) (runtime only)
+# A group's joint cache (media key, JointFrame, extinction, emission) and its inputs key live in
+# its anchor's state.VolumeState.
 
 
-def _member_inputs(scene, depsgraph, obj, camera):
+def member_inputs(scene, depsgraph, obj, camera):
     """-> (inputs key, desc, warnings, data key) of one member; VolumeError names it."""
     desc, warn0 = volume_update.material_description(obj, depsgraph)
-    data_key = volume_update._data_key(obj, depsgraph)
+    data_key = volume_update.grid_data_key(obj, depsgraph)
     key = volume_update.inputs_key(scene, depsgraph, obj, camera, desc, data_key)
     return key, desc, warn0, data_key
 
 
-def _medium(depsgraph, obj, desc, data_key):
+def medium(scene, depsgraph, obj, desc, data_key):
     """-> (extinction, emission, shape, array->world, warnings, read seconds)."""
-    (data, ext, emi, warn), t_read = volume_update._read_and_evaluate(obj, depsgraph, desc, data_key)
+    (data, ext, emi, warn), t_read = volume_update.read_and_evaluate(scene, obj, depsgraph, desc, data_key)
     a2o = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
     return ext, emi, tuple(data["shape"]), a2w, list(warn), t_read
@@ -43,8 +44,8 @@ def plan(scene, depsgraph, volumes):
     boxes, ok, alone = [], [], []
     for v in volumes:
         try:
-            _, desc, _, data_key = _member_inputs(scene, depsgraph, v, camera)
-            _, _, shape, a2w, _, _ = _medium(depsgraph, v, desc, data_key)
+            _, desc, _, data_key = member_inputs(scene, depsgraph, v, camera)
+            _, _, shape, a2w, _, _ = medium(scene, depsgraph, v, desc, data_key)
         except volume_update.VolumeError:
             alone.append([v])
             continue
@@ -58,18 +59,25 @@ def plan(scene, depsgraph, volumes):
 
 
 def mark_hull(hull, group):
-    """Record the group's members on its hull (refresh() finds them there)."""
+    """Record the group's members (their ids) on its hull (refresh() finds them there)."""
     if len(group) > 1:
-        hull[names.MEMBERS_KEY] = json.dumps([o.name for o in group])
+        hull[names.MEMBERS_KEY] = json.dumps([state.identity(o, create=True) for o in group])
     elif names.MEMBERS_KEY in hull:
         del hull[names.MEMBERS_KEY]
 
 
-def members_of(scene, hull):
-    """-> the member objects recorded on a hull, or None when it is a single volume's / one is gone."""
+def member_ids(hull):
+    """-> the ids of a joint hull's members ([] for a single volume's hull)."""
+    return json.loads(hull[names.MEMBERS_KEY]) if names.MEMBERS_KEY in hull else []
+
+
+def members_of(scene, hull, by_id=None):
+    """-> the member objects recorded on a hull, or None when it is a single volume's / one is gone.
+    by_id: state.volumes_by_id(scene), if the caller has it."""
     if names.MEMBERS_KEY not in hull:
         return None
-    objs = [scene.objects.get(n) for n in json.loads(hull[names.MEMBERS_KEY])]
+    by_id = state.volumes_by_id(scene) if by_id is None else by_id
+    objs = [by_id.get(v) for v in json.loads(hull[names.MEMBERS_KEY])]
     return objs if all(o is not None for o in objs) else []
 
 
@@ -79,34 +87,35 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
     camera = volume_update.active_camera(scene)
     if camera is None:
         raise volume_update.VolumeError(f"{anchor.name}: the scene has no camera")
-    inputs = [_member_inputs(scene, depsgraph, o, camera) for o in members]
+    inputs = [member_inputs(scene, depsgraph, o, camera) for o in members]
     key = ("joint",) + tuple(k for k, _, _, _ in inputs)
-    if not force and volume_update._last_key.get(anchor.name) == key:
+    vs = state.of_volume(scene, anchor)
+    if not force and vs.last_key == key:
         return None
     t0 = time.perf_counter()
     media, warn, t_read = [], [], 0.0
     for o, (_, desc, warn0, data_key) in zip(members, inputs):
-        ext, emi, shape, a2w, w, t = _medium(depsgraph, o, desc, data_key)
+        ext, emi, shape, a2w, w, t = medium(scene, depsgraph, o, desc, data_key)
         media.append((ext, emi, shape, a2w))
         warn += [f"{o.name}: {x}" for x in warn0] + w
         t_read += t
     # The joint media depend on the members' data and transforms, not on the camera.
     media_key = tuple((k[4], k[5], k[6]) for k, _, _, _ in inputs)
-    cached = _joint_cache.get(anchor.name)
+    cached = vs.joint_cache
     t1 = time.perf_counter()
     if cached is not None and cached[0] == media_key:
         jf, ext_j, emi_j = cached[1:]
     else:
         jf = joint_grid.frame([(s, m) for _, _, s, m in media])
         ext_j, emi_j = joint_grid.combine(jf, [(e, s, m) for e, s, _, m in media])
-        _joint_cache[anchor.name] = (media_key, jf, ext_j, emi_j)
+        vs.joint_cache = (media_key, jf, ext_j, emi_j)
     t_resample = time.perf_counter() - t1
     t_core0 = time.perf_counter()
-    color, trans, built = volume_update._build(scene, anchor, camera.evaluated_get(depsgraph),
+    color, trans, built = volume_update.build(scene, anchor, camera.evaluated_get(depsgraph),
                                                ext_j, emi_j, jf.shape, jf.array_to_world)
     t_core = time.perf_counter() - t_core0
     a2o = np.linalg.inv(camera_math.as_matrix(anchor.evaluated_get(depsgraph).matrix_world)) @ jf.array_to_world
-    stats = volume_update.finish(anchor, hull, image, sampler, color, trans, jf.shape, a2o, key)
+    stats = volume_update.finish(scene, anchor, hull, image, sampler, color, trans, jf.shape, a2o, key)
     if jf.coarsened > 1.0:
         warn.append(f"{anchor.name}: the joint grid of {', '.join(o.name for o in members)} was coarsened "
                     f"{jf.coarsened:.2f}x to stay within {joint_grid.MAX_JOINT_VOXELS} voxels")
@@ -114,10 +123,3 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
                  warnings=warn, members=[o.name for o in members],
                  joint_bytes=int(ext_j.nbytes + emi_j.nbytes), total_time=time.perf_counter() - t0)
     return stats
-
-
-def forget(name=None):
-    if name is None:
-        _joint_cache.clear()
-    else:
-        _joint_cache.pop(name, None)

@@ -15,23 +15,11 @@ import numpy as np
 
 from ...logic import camera_math, core_call, lighting, material_eval
 from . import grids_read
+from .. import state
 
-light_build_count = 0   # number of light transmittance builds so far (tests and diagnostics)
-_media = {}             # volume name -> (key, media dict from material_eval.evaluate_media)
-_trans = {}             # (volume name, light name) -> (key, T_l)
-_centres = {}           # volume name -> (key, voxel centres in world space)
-last_stats = {}         # volume name -> [{"light", "status", "time"}] of its last update (panel)
-dominant = {}           # volume name -> (Light, T_l, build serial) of the strongest shadowing sun
-last_a2w = {}           # volume name -> array index -> world of its last update (shadows.py)
-
-
-def forget(name=None):
-    for d in (_media, _trans, _centres, last_stats, dominant, last_a2w):
-        if name is None:
-            d.clear()
-        else:
-            for k in [k for k in d if k == name or (isinstance(k, tuple) and k[0] == name)]:
-                d.pop(k)
+# What is remembered per volume (media, T_l per light, voxel centres, the per-light stats, the
+# dominant sun, the last array -> world) lives in its state.VolumeState; the build counter in
+# the scene's state.SceneState.light_build_count.
 
 
 def _settings(light_data):
@@ -109,57 +97,57 @@ def key(scene, depsgraph, obj, desc):
     return tuple((_light_key(li), sh) for li, sh in lights)
 
 
-def remember_media(name, k, media):
-    _media[name] = (k, media)
+def remember_media(vs, k, media):
+    vs.media = (k, media)
 
 
-def _media_for(obj, desc, data, data_key, density):
+def _media_for(vs, desc, data, data_key, density):
     k = (data_key, json.dumps(desc, sort_keys=True), density)
-    hit = _media.get(obj.name)
+    hit = vs.media
     if hit is None or hit[0] != k:
-        hit = (k, material_eval.evaluate_media(desc, data["grids"], data["shape"], density_scale=density))
-        _media[obj.name] = hit
+        hit = vs.media = (k, material_eval.evaluate_media(desc, data["grids"], data["shape"],
+                                                          density_scale=density))
     return hit[1], k
 
 
-def _positions(obj, shape, a2w):
+def _positions(vs, shape, a2w):
     k = (tuple(shape), tuple(np.round(a2w.ravel(), 12)))
-    hit = _centres.get(obj.name)
+    hit = vs.centres
     if hit is None or hit[0] != k:
-        hit = (k, lighting.voxel_centres(shape, a2w))
-        _centres[obj.name] = hit
+        hit = vs.centres = (k, lighting.voxel_centres(shape, a2w))
     return hit[1]
 
 
-def _transmittance(obj, light, ext, a2w, mkey, interp, sub, threads):
+def _transmittance(ss, vs, light, ext, a2w, mkey, interp, sub, threads):
     """T_l, from the cache when neither the light nor the volume changed. -> (T, serial, built?)."""
-    global light_build_count
     k = (_light_key(light), mkey, tuple(np.round(a2w.ravel(), 9)), interp, sub)
-    hit = _trans.get((obj.name, light.name))
+    hit = vs.trans.get(light.name)
     if hit is not None and hit[0] == k:
         return hit[1], hit[2], False
     view = lighting.transmittance_request(light, a2w)
     zeros = np.zeros(ext.shape + (3,), np.float32)
     _, t = core_call.core().build(ext, zeros, interpolation=interp, subgrid=sub, threads=threads, **view)
-    light_build_count += 1
-    _trans[(obj.name, light.name)] = (k, t, light_build_count)
-    return t, light_build_count, True
+    ss.light_build_count += 1
+    vs.trans[light.name] = (k, t, ss.light_build_count)
+    return t, ss.light_build_count, True
 
 
 def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, interp, sub, threads):
     """-> (emission with single scattering folded in, lit?). `cam` is the evaluated camera."""
-    dominant.pop(obj.name, None)
-    last_stats[obj.name] = []
-    last_a2w[obj.name] = a2w
+    ss = state.of_scene(scene)
+    vs = state.of_volume(scene, obj)
+    vs.dominant = None
+    vs.light_stats = []
+    vs.last_a2w = a2w
     if not obj.rayvolume.use_lighting:
         return emi, False
     lights, warn = scene_lights(scene, depsgraph)
-    media, mkey = _media_for(obj, desc, data, data_key, grids_read.density_scale(obj, depsgraph))
+    media, mkey = _media_for(vs, desc, data, data_key, grids_read.density_scale(obj, depsgraph))
     sca = media["scattering"]
     smax = media.get("scattering_max")
     if smax is None:
         smax = float(np.max(sca)) if sca.size else 0.0
-    stats = last_stats[obj.name]
+    stats = vs.light_stats
     if smax <= 0.0 or not lights:
         for li, _ in lights:
             stats.append({"light": li.name, "status": "skipped: no scattering", "time": 0.0})
@@ -175,7 +163,7 @@ def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, 
         if lighting.influence_bound(li, lo, hi, smax, media["anisotropy"], h) < lighting.NEGLIGIBLE:
             stats.append({"light": li.name, "status": "skipped: negligible", "time": 0.0})
             continue
-        t, serial, built = _transmittance(obj, li, ext, a2w, mkey, interp, sub, threads)
+        t, serial, built = _transmittance(ss, vs, li, ext, a2w, mkey, interp, sub, threads)
         terms.append((li, t))
         stats.append({"light": li.name, "status": "built" if built else "cached",
                       "time": time.perf_counter() - t0})
@@ -184,12 +172,12 @@ def in_scatter(scene, depsgraph, obj, cam, desc, data, data_key, ext, emi, a2w, 
     if not terms:
         return emi, True
     if best is not None:
-        dominant[obj.name] = best
+        vs.dominant = best
     m = camera_math.as_matrix(cam.matrix_world)
     if cam.data.type == "ORTHO":
         eye, view_dir = None, -m[:3, 2]
     else:
         eye, view_dir = m[:3, 3], None
-    pos = _positions(obj, shape, a2w)
+    pos = _positions(vs, shape, a2w)
     add = lighting.in_scattered(sca, media["anisotropy"], terms, pos, h, eye=eye, view_direction=view_dir)
     return np.ascontiguousarray(emi + add, dtype=np.float32), True

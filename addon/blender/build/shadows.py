@@ -1,7 +1,7 @@
 """The dominant sun's volume shadow on meshes: its transmittance T_sun through the volume.
 
 Eevee's own volumetrics cast no shadow on surfaces; here the sun's transmittance volume (already
-built for the in-scattering, lights_update.dominant) is stored as a second atlas and read by the
+built for the in-scattering, VolumeState.dominant) is stored as a second atlas and read by the
 wrapped materials. A shading point is moved along the direction towards the sun to where that
 ray enters the grid (itself when it is inside; the grid's far side from the sun when it is
 under the volume), and T_sun there scales the surface's shading. Approximation, forced by
@@ -17,17 +17,15 @@ import numpy as np
 from mathutils import Vector
 
 from ...logic import atlas, camera_math
-from . import lights_update
-from .. import names
+from .. import names, state
 from ..shading import node_groups, wrap_materials
 from ..shading.node_wiring import Wiring
 
 SHADOW_REACH = 1.0e3     # how far below a volume (world units) meshes are wrapped to receive its shadow
-_written = {}            # volume name -> key of the T_sun last written
 
 
-def _image(obj):
-    return node_groups.data_image(obj, "shadow")
+def _image(scene, obj):
+    return node_groups.data_image(scene, obj, "shadow")
 
 
 def _build_shadow(group, obj, sampler):
@@ -35,7 +33,7 @@ def _build_shadow(group, obj, sampler):
     group.interface.new_socket("Factor", in_out="OUTPUT", socket_type="NodeSocketFloat")
     w = Wiring(group)
     gout = w.node("NodeGroupOutput")
-    q = node_groups._index_from_object_space(w, obj)      # noqa: SLF001 (same package, same map)
+    q = node_groups.index_from_object_space(w, obj)
     d = w.node("ShaderNodeCombineXYZ", name="RV_dir")       # towards the sun, index space
     inv = w.node("ShaderNodeCombineXYZ", name="RV_inv")     # 1 / d per component
     hi = w.node("ShaderNodeCombineXYZ", name="RV_hi")       # grid size - 1
@@ -55,15 +53,13 @@ def _build_shadow(group, obj, sampler):
     w.feed(gout.inputs["Factor"], w.math("SUBTRACT", 1.0, dark))
 
 
-def _groups(obj):
-    image = _image(obj)
-    sampler = node_groups._get_or_create(names.per_volume("shadow_sampler", obj.name),  # noqa: SLF001
-                                         node_groups._build_sampler, image)          # noqa: SLF001
+def _groups(scene, obj):
+    image = _image(scene, obj)
+    sampler = node_groups.get_or_create(scene, obj, "shadow_sampler", node_groups.build_sampler, image)
     for n in sampler.nodes:
         if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
             n.image = image
-    group = node_groups._get_or_create(names.per_volume("shadow_factor", obj.name),  # noqa: SLF001
-                                       _build_shadow, obj, sampler)
+    group = node_groups.get_or_create(scene, obj, "shadow_factor", _build_shadow, obj, sampler)
     group.nodes["RV_shadow_sampler"].node_tree = sampler
     group.nodes["RV_coords"].object = obj
     return image, sampler, group
@@ -80,12 +76,13 @@ def _shadow_box(obj, corners_object, direction):
 def setup(scene, obj, composite, corners_object, hull, reports):
     """At Set Up: if a sun shadows this volume, add the shadow atlas and groups, link the factor
     into the volume's composite group, and wrap the meshes in the shadow's reach."""
-    best = lights_update.dominant.get(obj.name)
+    vs = state.of_volume(scene, obj)
+    best = vs.dominant
     if hull is not None:
         hull.visible_shadow = False     # the hull is a compositing surface, not an occluder
     if best is None:
         return
-    image, sampler, group = _groups(obj)
+    image, sampler, group = _groups(scene, obj)
     node = composite.nodes.get("RV_shadow")
     if node is None:
         node = composite.nodes.new("ShaderNodeGroup")
@@ -110,36 +107,37 @@ def setup(scene, obj, composite, corners_object, hull, reports):
             ok, warn = wrap_materials.wrap_surface(mat, composite)
             if warn:
                 reports.append(("WARNING", f"{o.name}: {warn}"))
-    _written.pop(obj.name, None)
-    write(obj, obj.matrix_world)
+    vs.shadow_written = None
+    write(scene, obj, obj.matrix_world)
 
 
-def write(obj, obj_matrix_world, a2w=None):
+def write(scene, obj, obj_matrix_world, a2w=None):
     """Handler-safe: T_sun into the shadow atlas and the per-frame constants, only if changed."""
-    group = bpy.data.node_groups.get(names.per_volume("shadow_factor", obj.name))
+    vs = state.of_volume(scene, obj)
+    group = state.part(bpy.data.node_groups, scene, vs.id, "shadow_factor")
     if group is None:
         return
     nodes = group.nodes
-    best = lights_update.dominant.get(obj.name)
+    best = vs.dominant
     on = nodes["RV_shadow_on"].outputs[0]
     if best is None:
         if on.default_value != 0.0:
             on.default_value = 0.0
         return
     light, trans, serial = best
-    a2w = lights_update.last_a2w.get(obj.name) if a2w is None else a2w
+    a2w = vs.last_a2w if a2w is None else a2w
     if a2w is None:
         return
     t = trans if trans.ndim == 3 else trans @ np.array([0.2126, 0.7152, 0.0722], np.float32)
     key = serial
-    image = bpy.data.images.get(names.per_volume("shadow", obj.name))
-    sampler = bpy.data.node_groups.get(names.per_volume("shadow_sampler", obj.name))
+    image = state.part(bpy.data.images, scene, vs.id, "shadow")
+    sampler = state.part(bpy.data.node_groups, scene, vs.id, "shadow_sampler")
     if image is None or sampler is None:
         return
     layout = atlas.layout_for(t.shape)
-    if _written.get(obj.name) != key:
+    if vs.shadow_written != key:
         node_groups.write_image(image, atlas.pack(np.broadcast_to(t[..., None], t.shape + (3,)), t, layout))
-        _written[obj.name] = key
+        vs.shadow_written = key
     o2a = np.linalg.inv(np.linalg.inv(camera_math.as_matrix(obj_matrix_world)) @ a2w)
     node_groups.set_constants(sampler, group, layout, o2a)
     d = np.linalg.solve(a2w[:3, :3], -np.asarray(light.direction, np.float64))
@@ -152,10 +150,3 @@ def write(obj, obj_matrix_world, a2w=None):
                 sock.default_value = float(x)
     if on.default_value != 1.0:
         on.default_value = 1.0
-
-
-def forget(name=None):
-    if name is None:
-        _written.clear()
-    else:
-        _written.pop(name, None)

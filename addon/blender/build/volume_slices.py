@@ -2,7 +2,7 @@
 own ray-volume, every other member (a guest) is drawn as view-aligned translucent slices inside it
 (logic/slices.py, formula (3) of docs/method.md).
 
-Per guest, made at Set Up (tagged, named RV_<kind>_<guest>): a "medium" atlas (the guest's
+Per guest, made at Set Up (tagged, named RV_<kind>_<guest>, found by the guest's id): a "medium" atlas (the guest's
 emission psi in RGB, its extinction as 1 - phi / S in alpha, same layout and seam-free sampler as
 the ray-volume atlases), its sampler group, one material for all the guest's slices, and a mesh
 of fixed topology (MAX_SLICES fans) with its object. Per frame only the mesh's vertices and
@@ -25,47 +25,41 @@ import numpy as np
 
 from ...logic import atlas, camera_math, material_eval, slices
 from . import joint_volumes, volume_update
-from .. import names
-from ..shading import mesh_index, node_groups
+from .. import names, state
+from ..shading import node_groups
 from ..shading.node_wiring import Wiring
 
-GUESTS_KEY = "rayvolume_guests"     # on a host's hull: JSON list of the guests drawn as slices
-GUEST_KEY = "rayvolume_guest"       # on a slices object: the guest volume's name
-HOST_KEY = "rayvolume_host"         # on a slices object / material: the host volume's name
+GUESTS_KEY = "rayvolume_guests"     # on a host's hull: JSON list of the ids of the guests drawn as slices
+GUEST_KEY = "rayvolume_guest"       # on a slices object: the guest volume's name (shown; found by id)
+HOST_KEY = "rayvolume_host"         # on a slices object / material: the host volume's name (shown)
 ATTRS = {"index": "rv_index", "host": "rv_host", "eye": "rv_eye", "hmax": "rv_hmax", "par": "rv_par"}
 ORDER_OFFSET = 1e-3                 # world units the slices origin sits in front of the hull's
 
-_last_key = {}      # guest name -> inputs key of the last slices update (runtime only)
-_medium_key = {}    # guest name -> media key of the uploaded medium atlas
-_medium_scale = {}  # guest name -> S of that atlas (extinction = S (1 - alpha))
-update_count = 0    # slice geometry updates so far (tests and diagnostics)
-last_stats = {}     # guest name -> stats of its last update (benchmarks, diagnostics)
-
-
-def forget(name=None):
-    for d in (_last_key, _medium_key, _medium_scale, last_stats):
-        if name is None:
-            d.clear()
-        else:
-            d.pop(name, None)
+# Per guest (its state.VolumeState): the slices' last inputs key, the medium atlas's key and scale S,
+# the last update's stats; the update counter in the scene's state.SceneState.slice_updates.
 
 
 def mark_guests(hull, guests):
     if guests:
-        hull[GUESTS_KEY] = json.dumps([g.name for g in guests])
+        hull[GUESTS_KEY] = json.dumps([state.identity(g, create=True) for g in guests])
     elif GUESTS_KEY in hull:
         del hull[GUESTS_KEY]
 
 
-def guests_of(scene, hull):
+def guest_ids(hull):
+    return json.loads(hull[GUESTS_KEY]) if GUESTS_KEY in hull else []
+
+
+def guests_of(scene, hull, by_id=None):
     if GUESTS_KEY not in hull:
         return []
-    return [o for o in (scene.objects.get(n) for n in json.loads(hull[GUESTS_KEY])) if o is not None]
+    by_id = state.volumes_by_id(scene) if by_id is None else by_id
+    return [o for o in (by_id.get(v) for v in json.loads(hull[GUESTS_KEY])) if o is not None]
 
 
 # -- datablocks, at Set Up ----------------------------------------------------------------------
-def _medium_image(guest):
-    return node_groups.data_image(guest, "medium")
+def _medium_image(scene, guest):
+    return node_groups.data_image(scene, guest, "medium")
 
 
 def build_slices_tree(material, host_sampler, medium_sampler):
@@ -122,16 +116,17 @@ def build_slices_tree(material, host_sampler, medium_sampler):
 
 def setup(scene, host, guest, host_sampler, collection):
     """Create (or reuse) a guest's medium atlas, sampler, material, mesh and object."""
-    image = _medium_image(guest)
-    med = node_groups.medium_sampler_group(guest, image)
+    image = _medium_image(scene, guest)
+    med = node_groups.medium_sampler_group(scene, guest, image)
+    gid = state.identity(guest, create=True)
     name = names.per_volume("slices", guest.name)
-    mat = bpy.data.materials.get(name)
+    mat = state.part(bpy.data.materials, scene, gid, "slices")
     if mat is None:
-        mat = names.tag(bpy.data.materials.new(name))
+        mat = state.own(bpy.data.materials.new(name), scene, gid, "slices")
     if not mat.use_nodes:
         mat.use_nodes = True
     n = mat.node_tree.nodes
-    if mat.get(names.TAG) != names.NODE_VERSION or mat.get(HOST_KEY) != host.name \
+    if mat.get(names.TAG) != names.NODE_VERSION \
             or n.get("RV_sampler") is None or n["RV_sampler"].node_tree is not host_sampler \
             or n.get("RV_medium") is None or n["RV_medium"].node_tree is not med:
         build_slices_tree(mat, host_sampler, med)
@@ -140,20 +135,21 @@ def setup(scene, host, guest, host_sampler, collection):
     mat.surface_render_method = "BLENDED"
     mat.use_backface_culling = False
     mat.show_transparent_back = True        # no depth pre-pass: every slice blends
-    mesh = bpy.data.meshes.get(name)
+    mesh = state.part(bpy.data.meshes, scene, gid, "slices")
     nv = slices.MAX_SLICES * slices.VERTS_PER_SLICE
     if mesh is None or len(mesh.vertices) != nv:
         if mesh is None:
-            mesh = names.tag(bpy.data.meshes.new(name))
+            mesh = state.own(bpy.data.meshes.new(name), scene, gid, "slices")
         mesh.clear_geometry()
         mesh.from_pydata([(0.0, 0.0, 0.0)] * nv, [], slices.fan_faces().tolist())
         for a in ATTRS.values():
             mesh.attributes.new(a, "FLOAT_VECTOR", "POINT")
     if not mesh.materials:
         mesh.materials.append(mat)
-    ob = bpy.data.objects.get(name)
+    ob = state.part(bpy.data.objects, scene, gid, "slices")
     if ob is None:
-        ob = names.tag(bpy.data.objects.new(name, mesh))
+        ob = state.own(bpy.data.objects.new(name, mesh), scene, gid, "slices")
+    mat[HOST_KEY] = host.name
     ob[GUEST_KEY] = guest.name
     ob[HOST_KEY] = host.name
     ob.hide_select = True
@@ -173,8 +169,8 @@ def show_for_engine(scene):
 
 
 # -- per frame ---------------------------------------------------------------------------------------
-def _upload_medium(guest, image, sampler, ext, emi, key):
-    if _medium_key.get(guest.name) == key:
+def _upload_medium(vs, image, sampler, ext, emi, key):
+    if vs.medium_key == key:
         return 0.0
     t0 = time.perf_counter()
     if ext.ndim == 4:
@@ -188,8 +184,8 @@ def _upload_medium(guest, image, sampler, ext, emi, key):
     image.pixels.foreach_set(px.ravel())
     image.update()
     node_groups.set_sampler_constants(sampler, layout)
-    _medium_scale[guest.name] = s
-    _medium_key[guest.name] = key
+    vs.medium_scale = s
+    vs.medium_key = key
     return time.perf_counter() - t0
 
 
@@ -224,33 +220,32 @@ def geometry(host_a2w, host_shape, guest_a2w, guest_shape, cam_matrix, orthograp
 def update(scene, depsgraph, host, guest, force=False):
     """Regenerate one guest's slices from the camera (and its medium atlas if its data changed).
     -> stats dict, or None when nothing changed."""
-    name = names.per_volume("slices", guest.name)
-    ob = bpy.data.objects.get(name)
-    image = bpy.data.images.get(names.per_volume("medium", guest.name))
-    sampler = bpy.data.node_groups.get(names.per_volume("medium_sampler", guest.name))
-    host_sampler = bpy.data.node_groups.get(names.per_volume("sampler", host.name))
-    a2o_host = mesh_index._last_a2o.get(host.name)
-    if ob is None or image is None or sampler is None or host_sampler is None or a2o_host is None:
+    vs, hs = state.of_volume(scene, guest), state.of_volume(scene, host)
+    ob = state.part(bpy.data.objects, scene, vs.id, "slices")
+    image = state.part(bpy.data.images, scene, vs.id, "medium")
+    sampler = state.part(bpy.data.node_groups, scene, vs.id, "medium_sampler")
+    a2o_host = hs.a2o
+    if ob is None or image is None or sampler is None or a2o_host is None or hs.shape is None:
         return None
     camera = volume_update.active_camera(scene)
     if camera is None:
         raise volume_update.VolumeError(f"{guest.name}: the scene has no camera")
     cam = camera.evaluated_get(depsgraph)
-    key_in, desc, warn0, data_key = joint_volumes._member_inputs(scene, depsgraph, guest, camera)
+    key_in, desc, warn0, data_key = joint_volumes.member_inputs(scene, depsgraph, guest, camera)
     host_m = camera_math.as_matrix(host.evaluated_get(depsgraph).matrix_world)
-    host_shape = tuple(int(round(host_sampler.nodes["RV_" + c].outputs[0].default_value)) for c in ("nx", "ny", "nz"))
-    key = (key_in, volume_update._matrix_key(host_m), tuple(np.round(a2o_host, 9).ravel()), host_shape,
+    host_shape = hs.shape       # the host's last build (its sampler's grid size)
+    key = (key_in, volume_update.matrix_key(host_m), tuple(np.round(a2o_host, 9).ravel()), host_shape,
            round(scene.rayvolume.slice_spacing, 6))
-    if not force and _last_key.get(guest.name) == key:
+    if not force and vs.slice_key == key:
         return None
     t0 = time.perf_counter()
-    ext, emi, shape, a2w_g, warn, t_read = joint_volumes._medium(depsgraph, guest, desc, data_key)
-    t_up = _upload_medium(guest, image, sampler, ext, emi, (data_key, key_in[6]))
+    ext, emi, shape, a2w_g, warn, t_read = joint_volumes.medium(scene, depsgraph, guest, desc, data_key)
+    t_up = _upload_medium(vs, image, sampler, ext, emi, (data_key, key_in[6]))
     t1 = time.perf_counter()
     ortho = cam.data.type == "ORTHO"
     pts, attrs, n_planes, spacing = geometry(
         host_m @ a2o_host, host_shape, a2w_g, shape, camera_math.as_matrix(cam.matrix_world), ortho,
-        scene.rayvolume.slice_spacing, _medium_scale.get(guest.name, 1.0),
+        scene.rayvolume.slice_spacing, vs.medium_scale,
         cam.data.clip_start, cam.data.clip_end)
     # Origin a hair in front of the host hull's (Eevee draws the farther origin first).
     cm = camera_math.as_matrix(cam.matrix_world)
@@ -267,12 +262,11 @@ def update(scene, depsgraph, host, guest, force=False):
         mesh.attributes[a].data.foreach_set("vector", np.ascontiguousarray(attrs[k], dtype=np.float32).ravel())
     mesh.update()
     t_geo = time.perf_counter() - t1
-    _last_key[guest.name] = key
-    global update_count
-    update_count += 1
-    last_stats[guest.name] = {"read": t_read, "core": 0.0, "upload": t_up + t_geo, "built": 0, "total": 0,
+    vs.slice_key = key
+    state.of_scene(scene).slice_updates += 1
+    vs.slice_stats = {"read": t_read, "core": 0.0, "upload": t_up + t_geo, "built": 0, "total": 0,
             "warnings": [f"{guest.name}: {x}" for x in warn0] + list(warn), "slices": n_planes,
             "spacing": spacing, "slice_time": time.perf_counter() - t0,
             "medium_bytes": int(image.size[0] * image.size[1] * 16),
             "mesh_bytes": int(len(mesh.vertices) * 4 * 3 * (1 + len(ATTRS)))}
-    return last_stats[guest.name]
+    return vs.slice_stats

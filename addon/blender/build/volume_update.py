@@ -14,43 +14,25 @@ from mathutils import Matrix
 
 from ...logic import atlas, camera_math, core_call, frustum, material_eval, resample
 from . import grids_read, lights_update, shadows
-from .. import names, props
+from .. import props, state
 from ..shading import material_read, mesh_index, node_groups
 
-_last_key = {}      # volume object name -> inputs key of the last build (runtime only)
-_grid_cache = {}    # volume object name -> (data key, read result, extinction, emission, warnings)
-_scaled_cache = {}  # volume object name -> (full-resolution extinction, new shape, resampled result)
-_pixels = {}        # image name -> flat float32 buffer the atlas is packed into (kept: a new 25 MB
-                    # array each frame costs its page faults, at times 100 ms on a busy machine)
-build_count = 0     # number of ray-volume builds so far (tests and diagnostics)
-core_calls = 0      # of which reached the core (a volume wholly out of view does not)
-RGB_IMAGE = "transmittance"   # names.per_volume kind of the per-channel transmittance atlas
+# What a volume's builds remember (last inputs key, grid and resample caches, the atlas pixel
+# buffers) lives in its state.VolumeState; the build counters in the scene's state.SceneState.
+RGB_IMAGE = "transmittance"   # part kind of the per-channel transmittance atlas
 
 
 class VolumeError(Exception):
     """A problem with one volume object; the message names it."""
 
 
-def forget(name=None):
-    lights_update.forget(name)
-    for d in (_last_key, _grid_cache, _scaled_cache):
-        if name is None:
-            d.clear()
-        else:
-            d.pop(name, None)
-    if name is None:
-        _pixels.clear()
-    else:
-        for kind in ("atlas", RGB_IMAGE):
-            _pixels.pop(names.per_volume(kind, name), None)
-
-
-def _pixel_buffer(image_name, layout):
-    """A (height, width, 4) float32 view of the image's reused buffer, grown when too small."""
+def _pixel_buffer(vs, kind, layout):
+    """A (height, width, 4) float32 view of the image's reused buffer, grown when too small (kept:
+    a new 25 MB array each frame costs its page faults, at times 100 ms on a busy machine)."""
     n = layout.height * layout.width * 4
-    buf = _pixels.get(image_name)
+    buf = vs.pixels.get(kind)
     if buf is None or buf.size < n:
-        buf = _pixels[image_name] = np.empty(n, np.float32)
+        buf = vs.pixels[kind] = np.empty(n, np.float32)
     return buf[:n].reshape(layout.height, layout.width, 4)
 
 
@@ -64,11 +46,11 @@ def volume_material(obj, depsgraph=None):
     return mats[0].original if mats else None
 
 
-def _matrix_key(m):
+def matrix_key(m):
     return tuple(round(float(m[r][c]), 9) for r in range(4) for c in range(4))
 
 
-def _data_key(obj, depsgraph):
+def grid_data_key(obj, depsgraph):
     grids = obj.evaluated_get(depsgraph).data.grids
     if any(m.show_render or m.show_viewport for m in obj.modifiers) or not obj.data.filepath:
         # Procedural: anything in the depsgraph may change it; key on the frame and modifiers.
@@ -87,8 +69,8 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
     cam = camera.evaluated_get(depsgraph)
     interp, sub, _ = props.effective(scene, obj)
     return (
-        _matrix_key(cam.matrix_world), cam.data.type, round(cam.data.clip_start, 9), round(cam.data.clip_end, 6),
-        _matrix_key(obj.evaluated_get(depsgraph).matrix_world),
+        matrix_key(cam.matrix_world), cam.data.type, round(cam.data.clip_start, 9), round(cam.data.clip_end, 6),
+        matrix_key(obj.evaluated_get(depsgraph).matrix_world),
         data_key,
         json.dumps(desc, sort_keys=True),
         interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling, props.effective_scale(scene, obj),
@@ -96,8 +78,10 @@ def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
     )
 
 
-def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
-    cached = _grid_cache.get(obj.name)
+def read_and_evaluate(scene, obj, depsgraph, desc, data_key, rgb=False):
+    """-> ((grids as read, extinction, emission, warnings), seconds); cached per volume."""
+    vs = state.of_volume(scene, obj)
+    cached = vs.grid_cache
     desc_key = json.dumps(desc, sort_keys=True)
     density = grids_read.density_scale(obj, depsgraph)
     # A grey result serves both requests; a coloured one only the kind (RGB or grey) asked for.
@@ -114,15 +98,15 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
         except grids_read.GridReadError as e:
             raise VolumeError(str(e)) from None
     media = material_eval.evaluate_media(desc, data["grids"], data["shape"], rgb=rgb, density_scale=density)
-    lights_update.remember_media(obj.name, (data_key, desc_key, density), media)   # evaluated once for both
+    lights_update.remember_media(vs, (data_key, desc_key, density), media)   # evaluated once for both
     ext, emi, coloured, warn = media["extinction"], media["emission"], media["coloured"], media["warnings"]
     warn = warn + ([material_eval.SCATTER_NOTE] if media["scatter_seen"] else [])
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
-    _grid_cache[obj.name] = ((data_key, desc_key, density, rgb, coloured), data, ext, emi, warn)
+    vs.grid_cache = ((data_key, desc_key, density, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
 
 
-def _scaled(obj, shape, ext, emi, scale):
+def _scaled(vs, obj, shape, ext, emi, scale):
     """Resolution scale: -> (shape, extinction, emission, new index -> old index 4x4). Resampled
     once per grid and scale (cached against the evaluated grid it came from)."""
     shape = tuple(shape)
@@ -133,13 +117,13 @@ def _scaled(obj, shape, ext, emi, scale):
     if voxels > max(resample.MAX_REFINED_VOXELS, int(np.prod(shape))):
         raise VolumeError(f"{obj.name}: Resolution Scale {scale:g} would build {shape_new[0]}x{shape_new[1]}x"
                           f"{shape_new[2]} voxels, over the {resample.MAX_REFINED_VOXELS} allowed; lower it")
-    c = _scaled_cache.get(obj.name)
+    c = vs.scaled_cache
     if c is not None and c[0] is ext and c[1] is emi and c[2] == shape_new:
         return c[3]
     r = (shape_new, resample.resample(ext, shape_new), resample.resample(emi, shape_new),
          resample.index_map(shape, shape_new))
     # keyed on both arrays: lit volumes get a new emission whenever the eye moves
-    _scaled_cache[obj.name] = (ext, emi, shape_new, r)
+    vs.scaled_cache = (ext, emi, shape_new, r)
     return r
 
 
@@ -183,7 +167,7 @@ def _update_hull(hull, corners_object, corners_index):
     mesh.update()
 
 
-def _build(scene, obj, cam, ext, emi, shape, a2w):
+def build(scene, obj, cam, ext, emi, shape, a2w):
     """The core call on the part of the grid the camera sees. -> (color, trans, voxels built)."""
     ortho = cam.data.type == "ORTHO"
     view = camera_math.view_in_index_space(a2w, cam.matrix_world, ortho)
@@ -202,8 +186,7 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     full = tuple(b - a + 1 for a, b in zip(lo, hi)) == tuple(shape)
     if "eye" in view:
         view["eye"] = view["eye"] - np.asarray(lo, dtype=np.float64)
-    global core_calls
-    core_calls += 1
+    state.of_scene(scene).core_calls += 1
     try:
         c, t = core_call.build(ext if full else np.ascontiguousarray(ext[sl]),
                                emi if full else np.ascontiguousarray(emi[sl]), view,
@@ -237,8 +220,8 @@ def is_coloured(scene, depsgraph, obj):
     """Whether the volume's extinction differs between channels (setup then adds the RGB
     transmittance image). Reads and evaluates once; update() reuses the cached result."""
     desc, _ = material_description(obj, depsgraph)
-    data_key = _data_key(obj, depsgraph)
-    (_, ext, _, _), _ = _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=True)
+    data_key = grid_data_key(obj, depsgraph)
+    (_, ext, _, _), _ = read_and_evaluate(scene, obj, depsgraph, desc, data_key, rgb=True)
     return ext.ndim == 4
 
 
@@ -248,14 +231,15 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     if camera is None:
         raise VolumeError(f"{obj.name}: the scene has no camera")
     desc, warn0 = material_description(obj, depsgraph)
-    data_key = _data_key(obj, depsgraph)
+    data_key = grid_data_key(obj, depsgraph)
     key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj, desc)
-    if not force and _last_key.get(obj.name) == key:
+    vs = state.of_volume(scene, obj)
+    if not force and vs.last_key == key:
         return None
     # RGB transmittance only where setup made its image (coloured absorption); else grey.
-    image_rgb = bpy.data.images.get(names.per_volume(RGB_IMAGE, obj.name))
-    (data, ext, emi, warn), t_read = _read_and_evaluate(obj, depsgraph, desc, data_key,
-                                                        rgb=image_rgb is not None)
+    image_rgb = state.part(bpy.data.images, scene, vs.id, RGB_IMAGE)
+    (data, ext, emi, warn), t_read = read_and_evaluate(scene, obj, depsgraph, desc, data_key,
+                                                       rgb=image_rgb is not None)
     warn = [f"{obj.name}: {w}" for w in warn0] + list(warn)
 
     t0 = time.perf_counter()
@@ -268,49 +252,52 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     ext_light = ext if ext.ndim == 3 else np.ascontiguousarray(ext @ material_eval.LUMINANCE.astype(np.float32))
     emi, lit = lights_update.in_scatter(scene, depsgraph, obj, camera.evaluated_get(depsgraph), desc, data,
                                         data_key, ext_light, emi, a2w_full, interp, sub, scene.rayvolume.threads)
-    shadows.write(obj, obj.evaluated_get(depsgraph).matrix_world, a2w_full)
+    shadows.write(scene, obj, obj.evaluated_get(depsgraph).matrix_world, a2w_full)
     if lit:     # scattering is lit now, no longer "approximated as absorption"
         warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
-    shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
+    shape, ext, emi, new_to_old = _scaled(vs, obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
     t_read += time.perf_counter() - t0
     t0 = time.perf_counter()
     a2o = a2o_full @ new_to_old
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
-    color, trans, built = _build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
+    color, trans, built = build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
     t_core = time.perf_counter() - t0
 
-    stats = finish(obj, hull, image, sampler, color, trans, shape, a2o, key,
-                   scene=scene, depsgraph=depsgraph, image_rgb=image_rgb)
+    stats = finish(scene, obj, hull, image, sampler, color, trans, shape, a2o, key,
+                   depsgraph=depsgraph, image_rgb=image_rgb)
     stats.update(read=t_read, core=t_core, built=built, warnings=warn, total=int(np.prod(data["shape"])))
     return stats
 
 
-def finish(obj, hull, image, sampler, color, trans, shape, a2o, key, scene=None, depsgraph=None,
+def finish(scene, obj, hull, image, sampler, color, trans, shape, a2o, key, depsgraph=None,
            image_rgb=None):
     """Upload one built ray-volume (also a joint one: obj is then its group's anchor volume).
     a2o: array index -> obj's object space; image_rgb: the RGB transmittance atlas of coloured
-    absorption, or None; scene/depsgraph: for the meshes' object -> index maps (mesh_index).
-    -> stats dict (upload time, corners, sizes)."""
+    absorption, or None; depsgraph: for the meshes' object -> index maps (mesh_index), which a
+    joint group's refresh updates itself. -> stats dict (upload time, corners, sizes)."""
     t0 = time.perf_counter()
+    vs = state.of_volume(scene, obj)
     layout = atlas.layout_for(shape)
     trans_rgb = trans if trans.ndim == 4 else trans[..., None]
     if trans.ndim == 4:
         trans = trans @ material_eval.LUMINANCE.astype(np.float32)
-    for img, (c, t) in ((image, (color, trans)), (image_rgb, (trans_rgb, 1.0))):
+    for kind, img, (c, t) in (("atlas", image, (color, trans)), (RGB_IMAGE, image_rgb, (trans_rgb, 1.0))):
         if img is None:
             continue
         node_groups.write_image(img, core_call.pack_atlas(np.broadcast_to(c, color.shape), t, layout,
-                                                          out=_pixel_buffer(img.name, layout)))
-    composite = bpy.data.node_groups.get(names.per_volume("composite", obj.name))
+                                                          out=_pixel_buffer(vs, kind, layout)))
+    vs.a2o = np.asarray(a2o, dtype=np.float64)
+    vs.shape = tuple(int(n) for n in shape)
+    composite = state.part(bpy.data.node_groups, scene, vs.id, "composite")
     if composite is not None:
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
-        if scene is not None:
+        if depsgraph is not None:
             mesh_index.update(scene, depsgraph, obj, composite, a2o)
     corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
         _update_hull(hull, corners, camera_math.hull_corners(shape, np.eye(4)))
     t_upload = time.perf_counter() - t0
-    _last_key[obj.name] = key
-    global build_count
-    build_count += 1
-    return {"upload": t_upload, "total": int(np.prod(shape)), "shape": shape, "corners": corners}
+    vs.last_key = key
+    state.of_scene(scene).build_count += 1
+    vs.last_stats = {"upload": t_upload, "total": int(np.prod(shape)), "shape": shape, "corners": corners}
+    return vs.last_stats

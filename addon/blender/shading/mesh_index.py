@@ -12,11 +12,10 @@ import numpy as np
 
 from ...logic import camera_math
 from . import wrap_materials
-from .. import names
+from .. import names, state
 
 PREFIX = names.MESH_MAP_PREFIX
-keys = names.mesh_map_keys
-_last_a2o = {}      # volume name -> its array -> object 4x4 of the last build (runtime only)
+keys = names.mesh_map_keys      # of the volume's id (state.identity): a rename keeps them
 
 
 def _users(scene, composite):
@@ -30,12 +29,13 @@ def _users(scene, composite):
 
 def update(scene, depsgraph, volume_obj, composite, a2o=None):
     """Write the maps that changed. a2o: the latest build's array -> object (else the last one)."""
+    vs = state.of_volume(scene, volume_obj)
     if a2o is not None:
-        _last_a2o[volume_obj.name] = np.asarray(a2o, dtype=np.float64)
-    a2o = _last_a2o.get(volume_obj.name)
+        vs.a2o = np.asarray(a2o, dtype=np.float64)
+    a2o = vs.a2o
     if a2o is None or composite is None:
         return 0
-    ks = keys(volume_obj.name)
+    ks = keys(vs.id)
     w2a = np.linalg.inv(camera_math.as_matrix(volume_obj.evaluated_get(depsgraph).matrix_world) @ a2o)
     changed = 0
     for o in _users(scene, composite):
@@ -51,8 +51,9 @@ def update(scene, depsgraph, volume_obj, composite, a2o=None):
     return changed
 
 
-def clear(objects):
+def clear(objects, volume_ids=None):
+    """Delete the maps of these volumes (ids) from the objects; None: every map."""
+    mine = None if volume_ids is None else {k for v in volume_ids for k in keys(v)}
     for o in objects:
-        for k in [k for k in o.keys() if k.startswith(PREFIX)]:
+        for k in [k for k in o.keys() if k.startswith(PREFIX) and (mine is None or k in mine)]:
             del o[k]
-    _last_a2o.clear()

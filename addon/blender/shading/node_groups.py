@@ -13,17 +13,18 @@ import bpy
 
 from ...logic import atlas as atlas_logic
 from . import composite_rgb
-from .. import names
+from .. import names, state
 from .node_wiring import Wiring
 
 
-def data_image(obj, kind):
-    """Get or create the tagged image RV_<kind>_<obj>: data, not colour (float, no colour
-    transform, alpha separate, full 32-bit on the GPU)."""
-    name = names.per_volume(kind, obj.name)
-    img = bpy.data.images.get(name)
+def data_image(scene, obj, kind):
+    """Get or create the scene's image of this kind for the volume (made as RV_<kind>_<obj>, found
+    by its ids): data, not colour (float, no colour transform, alpha separate, full 32-bit on the GPU)."""
+    vid = state.identity(obj, create=True)
+    img = state.part(bpy.data.images, scene, vid, kind)
     if img is None:
-        img = names.tag(bpy.data.images.new(name, 1, 1, alpha=True, float_buffer=True))
+        img = state.own(bpy.data.images.new(names.per_volume(kind, obj.name), 1, 1, alpha=True,
+                                            float_buffer=True), scene, vid, kind)
     img.colorspace_settings.name = "Non-Color"
     img.alpha_mode = "CHANNEL_PACKED"
     img.use_half_precision = False
@@ -54,12 +55,14 @@ def _stale(group, variant=""):
     return group.get(names.TAG) != names.NODE_VERSION or group.get(VARIANT_KEY, "") != variant
 
 
-def _get_or_create(name, builder, *args, variant=""):
-    group = bpy.data.node_groups.get(name)
-    if group is not None and not names.tagged(group):
-        raise RuntimeError(f"a node group named '{name}' exists and is not the add-on's")
+def get_or_create(scene, obj, kind, builder, *args, variant=""):
+    """The scene's node group of this kind for the volume `obj` (found by ids; made as
+    RV_<kind>_<obj>), built by builder(group, *args), rebuilt in place when stale."""
+    vid = state.identity(obj, create=True)
+    group = state.part(bpy.data.node_groups, scene, vid, kind)
     if group is None:
-        group = bpy.data.node_groups.new(name, "ShaderNodeTree")
+        group = state.own(bpy.data.node_groups.new(names.per_volume(kind, obj.name), "ShaderNodeTree"),
+                          scene, vid, kind)
     elif not _stale(group, variant):
         return group
     # Rebuild in place: users of the group (materials) keep pointing at the same datablock.
@@ -72,7 +75,7 @@ def _get_or_create(name, builder, *args, variant=""):
 
 
 # -- sampler -------------------------------------------------------------------------------------
-def _build_sampler(group, image, image_rgb=None):
+def build_sampler(group, image, image_rgb=None):
     iface = group.interface
     iface.new_socket("Index", in_out="INPUT", socket_type="NodeSocketVector")
     iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
@@ -150,9 +153,9 @@ def _build_sampler(group, image, image_rgb=None):
     w.feed(out.inputs["Transmittance"], w.math("MULTIPLY_ADD", inside, w.math("SUBTRACT", a, 1.0), 1.0))
 
 
-def sampler_group(volume_object, image, image_rgb=None):
+def sampler_group(scene, volume_object, image, image_rgb=None):
     """image_rgb: the per-channel transmittance atlas (coloured absorption only), or None."""
-    g = _get_or_create(names.per_volume("sampler", volume_object.name), _build_sampler, image, image_rgb,
+    g = get_or_create(scene, volume_object, "sampler", build_sampler, image, image_rgb,
                        variant="" if image_rgb is None else "rgb")
     # Keep the images current even if the group was not rebuilt.
     for n in g.nodes:
@@ -163,7 +166,7 @@ def sampler_group(volume_object, image, image_rgb=None):
     return g
 
 
-def _index_from_object_space(w, volume_object):
+def index_from_object_space(w, volume_object):
     """Shading point -> array index: the volume's object space, then an affine map whose rows
     (RV_row0..2, RV_off0..2) set_constants keeps current."""
     tc = w.node("ShaderNodeTexCoord", name="RV_coords")
@@ -178,17 +181,17 @@ def _index_from_object_space(w, volume_object):
     # map, read from Object attributes; used wherever the object carries the map.
     pos = w.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="position")
     attrs = [w.node("ShaderNodeAttribute", name=f"RV_mesh_{s}", attribute_type="OBJECT", attribute_name=k)
-             for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(volume_object.name))]
+             for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(state.identity(volume_object, create=True)))]
     precise = w.vmath("ADD", w.combine(*(w.vmath("DOT_PRODUCT", a.outputs["Vector"], pos.outputs["Vector"])
                                          for a in attrs[:3])), attrs[3].outputs["Vector"])
     has_map = w.math("GREATER_THAN", w.vmath("LENGTH", attrs[0].outputs["Vector"]), 0.0)
     return w.vlerp(fallback, precise, has_map)
 
 
-def medium_sampler_group(volume_object, image):
+def medium_sampler_group(scene, volume_object, image):
     """The same seam-free sampler over a guest's medium atlas (volume_slices.py): Color = psi,
     Transmittance = 1 - phi / S inside the grid, 0 and 1 (no medium) outside."""
-    g = _get_or_create(names.per_volume("medium_sampler", volume_object.name), _build_sampler, image)
+    g = get_or_create(scene, volume_object, "medium_sampler", build_sampler, image)
     for n in g.nodes:
         if n.bl_idname == "ShaderNodeTexImage" and n.image != image:
             n.image = image
@@ -249,7 +252,7 @@ def composite_frame(group, sampler, volume_object):
     gout = w.node("NodeGroupOutput")
     samp = w.node("ShaderNodeGroup", name="RV_sampler")
     samp.node_tree = sampler
-    w.feed(samp.inputs["Index"], _index_from_object_space(w, volume_object))
+    w.feed(samp.inputs["Index"], index_from_object_space(w, volume_object))
     return w, gin, gout, samp
 
 
@@ -288,16 +291,16 @@ def _build_composite_rgb(group, sampler, volume_object):
     composite_rgb.build(w, gin, gout, samp.outputs["Color"], samp.outputs[RGB_OUTPUT])
 
 
-def composite_group(volume_object, sampler):
+def composite_group(scene, volume_object, sampler):
     """The grey composite, or the per-channel one when the sampler carries RGB transmittance."""
     rgb = RGB_OUTPUT in sampler.interface.items_tree
-    g = _get_or_create(names.per_volume("composite", volume_object.name),
+    g = get_or_create(scene, volume_object, "composite",
                        _build_composite_rgb if rgb else _build_composite, sampler, volume_object,
                        variant="rgb" if rgb else "")
     g.nodes["RV_sampler"].node_tree = sampler
     g.nodes["RV_coords"].object = volume_object
-    for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(volume_object.name)):
-        g.nodes[f"RV_mesh_{s}"].attribute_name = k      # the volume may have been renamed
+    for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(state.identity(volume_object))):
+        g.nodes[f"RV_mesh_{s}"].attribute_name = k      # made by an older version: keyed on the name
     return g
 
 

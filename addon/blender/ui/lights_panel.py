@@ -1,7 +1,7 @@
 """Panels for lit volumes: the light's switches (Light data tab) and per-light build stats."""
 import bpy
 
-from ..build import lights_update
+from .. import state
 
 
 class RAYVOLUME_PT_lighting(bpy.types.Panel):
@@ -13,8 +13,9 @@ class RAYVOLUME_PT_lighting(bpy.types.Panel):
 
     def draw(self, context):
         col = self.layout.column()
-        col.label(text=f"Light transmittance builds so far: {lights_update.light_build_count}")
-        for vol, rows in sorted(lights_update.last_stats.items()):
+        ss = state.of_scene(context.scene, create=False)
+        col.label(text=f"Light transmittance builds so far: {ss.light_build_count}")
+        for vol, rows in sorted((vs.name, vs.light_stats) for vs in ss.volumes.values()):
             box = col.box()
             box.label(text=vol, icon="VOLUME_DATA")
             if not rows:

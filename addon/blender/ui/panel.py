@@ -38,7 +38,7 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
                 row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
             for note in render_cost_notes(context.scene):
                 box.label(text=note, icon="INFO")
-        for e in scene_setup.last_errors:
+        for e in scene_setup.errors(context.scene):
             col.label(text=e, icon="ERROR")
 
 
