@@ -2,7 +2,7 @@
 import bpy
 from bpy.app.handlers import persistent
 
-from . import names, scene_setup
+from . import names, scene_setup, state
 from .build import volume_slices
 
 _busy = False   # our own image/mesh writes trigger depsgraph updates; do not recurse into them
@@ -42,7 +42,9 @@ def on_frame_change(scene, depsgraph=None):
 
 @persistent
 def on_load_post(*_args):
-    # A saved file's atlases come back blank (generated images): rebuild the active scene's now.
+    # Another file: nothing remembered holds for it (the same ids come back when a file is reopened).
+    # Its atlases come back blank (generated images): rebuild the active scene's now.
+    state.forget()
     scene = bpy.context.scene
     if scene is None or not _active(scene):
         return

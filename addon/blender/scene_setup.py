@@ -128,12 +128,13 @@ def setup(scene, depsgraph):
     state.identity(scene, create=True)
     reports.extend(("WARNING", m) for m in _tidy(scene))
     volumes = candidate_volumes(scene)
-    for copy, orig in state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"]):
-        if copy in volumes:
-            reports.append(("WARNING", f"{copy.name}: a copy of the set-up volume '{orig.name}': "
-                                       "given a ray-volume of its own"))
+    state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"])
+    copies = state.of_scene(scene).copies
     for v in volumes:
-        state.identity(v, create=True)
+        orig = copies.pop(state.identity(v, create=True), None)
+        if orig is not None:
+            reports.append(("WARNING", f"{v.name}: a copy of the set-up volume '{orig}': given a ray-volume "
+                                       "of its own"))
     if not volumes:
         if not hulls(scene):
             scene.rayvolume.is_setup = False

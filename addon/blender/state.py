@@ -65,6 +65,7 @@ class SceneState:
         self.light_build_count = 0  # light transmittance builds so far
         self.slice_updates = 0      # slice geometry updates so far
         self.errors = []            # from handler runs (no operator to report to); shown in the panel
+        self.copies = {}            # volume id -> name of the volume it was copied from (Set Up reports it)
 
     def volume(self, volume_id):
         vs = self.volumes.get(volume_id)
@@ -132,7 +133,7 @@ def dedupe(scene, objects):
         if vid is None:
             continue
         if vid in seen:
-            renew(o)
+            of_scene(scene).copies[renew(o)] = seen[vid].name
             out.append((o, seen[vid]))
         else:
             seen[vid] = o
