@@ -4,6 +4,7 @@ from bpy.app.handlers import persistent
 
 from . import names, scene_setup
 from .build import volume_slices
+from .shading import wrap_materials
 
 _busy = False   # our own image/mesh writes trigger depsgraph updates; do not recurse into them
 
@@ -45,25 +46,91 @@ def on_render_pre(scene, depsgraph=None):
     update_scene(scene, depsgraph)
 
 
+def _follow_surface(material):
+    global _busy
+    _busy = True            # our relink is a depsgraph update of its own
+    try:
+        return wrap_materials.follow_surface(material)
+    except (RuntimeError, KeyError, IndexError) as e:
+        print(f"rayvolume: material '{material.name}': {e}")
+        return False
+    finally:
+        _busy = False
+
+
 @persistent
 def on_depsgraph_update(scene, depsgraph=None):
     # The viewport case: the camera or a volume moved. Ignore our own writes (images, hull).
     if not _active(scene) or _busy or depsgraph is None:
         return
-    for u in depsgraph.updates:
-        idb = u.id
-        if names.tagged(idb):
-            continue
-        moved = isinstance(idb, bpy.types.Object) and u.is_updated_transform
-        if moved or isinstance(idb, (bpy.types.Material, bpy.types.Volume, bpy.types.Camera,
-                                     bpy.types.Light, bpy.types.World)):
+    ids = [(u.id.original, u.is_updated_transform) for u in depsgraph.updates if u.id is not None]
+    ids = [(idb, moved) for idb, moved in ids if not names.tagged(idb)]
+    for idb, _ in ids:
+        if isinstance(idb, bpy.types.Material) and wrap_materials.is_wrapped(idb):
+            _follow_surface(idb)    # the user rewired it: Eevee must shade what they wired now
+    for idb, moved in ids:
+        if (moved and isinstance(idb, bpy.types.Object)) or isinstance(
+                idb, (bpy.types.Material, bpy.types.Volume, bpy.types.Camera, bpy.types.Light, bpy.types.World)):
             # The inputs hash decides whether anything is rebuilt.
             update_scene(scene, depsgraph)
             return
 
 
+def _live_setup():
+    """Some scene is set up and updated per frame: its images are generated, not saved with the
+    file (a baked scene's are files, and render without the add-on as they are)."""
+    return any(getattr(s, "rayvolume", None) is not None and s.rayvolume.is_setup and s.rayvolume.enabled
+               for s in bpy.data.scenes)
+
+
+def _hidden_volumes():
+    return [m for m in bpy.data.materials if wrap_materials.is_hidden_volume(m)]
+
+
+@persistent
+def on_save_pre(*_args):
+    # On disk the volumes stay visible to Eevee: a file opened without the add-on shows Eevee's
+    # own fog, not none (docs/method.md, "Files and the add-on").
+    if not _live_setup():
+        return
+    for m in _hidden_volumes():
+        wrap_materials.show_to_eevee(m)
+
+
+@persistent
+def on_save_post(*_args):
+    if not _live_setup():
+        return
+    for m in _hidden_volumes():
+        wrap_materials.hide_again(m)
+
+
+@persistent
+def on_load_post(*_args):
+    if not _live_setup():
+        return
+    for m in _hidden_volumes():
+        wrap_materials.hide_again(m)
+    global _busy
+    for scene in bpy.data.scenes:
+        if not _active(scene) or not scene.view_layers:
+            continue
+        # The atlas images are generated, so blank after loading: build them now, whatever the
+        # caches of a file loaded before remember.
+        _busy = True
+        try:
+            view_layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+            view_layer.update()
+            scene_setup.refresh(scene, view_layer.depsgraph, force=True)
+        except Exception as e:      # a handler never raises into Blender
+            print(f"rayvolume: scene '{scene.name}' after loading: {e}")
+        finally:
+            _busy = False
+
+
 HANDLERS = (("frame_change_post", on_frame_change), ("render_pre", on_render_pre),
-            ("depsgraph_update_post", on_depsgraph_update))
+            ("depsgraph_update_post", on_depsgraph_update), ("save_pre", on_save_pre),
+            ("save_post", on_save_post), ("load_post", on_load_post))
 
 
 def register():

@@ -7,6 +7,7 @@ PREFIX = "RV_"
 # so every object would look like ours.
 TAG = "rayvolume_owned"
 WRAP_KEY = "rayvolume_wrap"  # custom property on a user material we wrapped: how to restore it
+USER_OUTPUT_KEY = "rayvolume_user_output"  # on the user's Material Output we retargeted: found again whatever its name
 SOURCE_KEY = "rayvolume_source"  # on our hull object: name of the Volume object it stands for
 MEMBERS_KEY = "rayvolume_members"  # on a joint hull: JSON list of its overlap group's volumes
 COLLECTION = PREFIX + "rayvolume"

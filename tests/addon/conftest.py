@@ -17,7 +17,7 @@ for p in (ROOT, HERE):
 import bpy  # noqa: E402
 
 HANDLER_LISTS = ("frame_change_pre", "frame_change_post", "render_pre", "render_post",
-                 "depsgraph_update_pre", "depsgraph_update_post", "load_post", "save_pre")
+                 "depsgraph_update_pre", "depsgraph_update_post", "load_post", "save_pre", "save_post")
 
 
 def ours(fn):

@@ -20,6 +20,19 @@ def _record(material, out_node):
     material[names.WRAP_KEY] = json.dumps({"output": out_node.name, "target": out_node.target,
                                            "active": bool(out_node.is_active_output),
                                            "mute": bool(out_node.mute)})
+    out_node[names.USER_OUTPUT_KEY] = 1     # the user may rename it; the mark goes with the node
+
+
+def user_output(material):
+    """The user's Material Output that wrapping retargeted: by its mark, else by its recorded name."""
+    tree = material.node_tree
+    if tree is None or not is_wrapped(material):
+        return None
+    marked = [n for n in tree.nodes if n.get(names.USER_OUTPUT_KEY) is not None]
+    if marked:
+        return marked[0]
+    rec = json.loads(material[names.WRAP_KEY])
+    return tree.nodes.get(rec["output"])
 
 
 def hide_from_eevee(material):
@@ -35,6 +48,33 @@ def hide_from_eevee(material):
     else:  # an Eevee-only output: keep it, but it must stop being used (recorded above)
         out.mute = True
     return out
+
+
+def is_hidden_volume(material):
+    """A volume material hide_from_eevee() retargeted (wrapped, with no composite of ours)."""
+    return is_wrapped(material) and material.node_tree is not None and not composite_nodes(material)
+
+
+def show_to_eevee(material):
+    """Undo hide_from_eevee's retargeting but keep its record: what a file is saved with, so that
+    opened where the add-on is not installed Eevee still renders the fog with its own volumetrics."""
+    out = user_output(material)
+    if out is None:
+        return
+    rec = json.loads(material[names.WRAP_KEY])
+    out.target = rec["target"]
+    out.mute = rec.get("mute", False)
+
+
+def hide_again(material):
+    """hide_from_eevee's retargeting once more, after show_to_eevee (saved, or opened again)."""
+    out = user_output(material)
+    if out is None:
+        return
+    if json.loads(material[names.WRAP_KEY])["target"] == "ALL":
+        out.target = "CYCLES"
+    else:
+        out.mute = True
 
 
 COMPOSITE_NODE = names.PREFIX + "composite"
@@ -135,9 +175,47 @@ def _bypass(tree, node, keep_input, output):
             tree.links.new(src, t)
 
 
+def surface_changed(material):
+    """The user rewired their output's Surface after wrapping: our composites still shade the old one."""
+    chain = composite_nodes(material)
+    out = user_output(material)
+    if not chain or out is None:
+        return False
+    wired = out.inputs["Surface"].links[0].from_socket if out.inputs["Surface"].links else None
+    ours = chain[0].inputs["Shader"].links[0].from_socket if chain[0].inputs["Shader"].links else None
+    return wired != ours
+
+
+def follow_surface(material):
+    """Cheap (no new nodes, so fine in a depsgraph handler): feed the first composite from what
+    the user's output is wired to now. -> True if it changed anything."""
+    if not surface_changed(material):
+        return False
+    tree = material.node_tree
+    shader_in = composite_nodes(material)[0].inputs["Shader"]
+    links = user_output(material).inputs["Surface"].links
+    for link in list(shader_in.links):
+        tree.links.remove(link)
+    if links:
+        tree.links.new(links[0].from_socket, shader_in)
+    return True
+
+
+def _rewrap(material):
+    """Wrap anew for the same volumes: picks up the new surface's translucency as well."""
+    composites = [n.node_tree for n in composite_nodes(material)]
+    unwrap(material)
+    result = (False, None)
+    for composite in composites:
+        result = wrap_surface(material, composite)
+    return result
+
+
 def wrap_surface(material, composite):
     """-> (wrapped?, warning or None)."""
     if is_wrapped(material):
+        if surface_changed(material):
+            _rewrap(material)
         return (True, None) if uses(material, composite) else _chain_another(material, composite)
     if material.node_tree is None:
         return False, f"material '{material.name}' has no node tree; left as it is"
@@ -199,8 +277,10 @@ def unwrap(material):
     if tree is not None:
         for n in [n for n in tree.nodes if n.get(names.TAG) is not None]:
             tree.nodes.remove(n)
-        out = tree.nodes.get(rec["output"])
+        out = user_output(material)
         if out is not None:
+            if names.USER_OUTPUT_KEY in out:
+                del out[names.USER_OUTPUT_KEY]
             out.target = rec["target"]
             out.mute = rec.get("mute", False)
             if rec["active"]:
