@@ -1,0 +1,118 @@
+"""Quality = Auto's rule (addon/logic/quality.py) on plain CPython: the choice for media and views
+whose needs are known, and its inputs' validation."""
+import math
+
+import numpy as np
+import pytest
+
+from addon.logic import quality
+
+N = 32
+
+
+def _ball(soft, depth=1.0, n=N):
+    idx = np.indices((n, n, n)).transpose(1, 2, 3, 0).astype(np.float32)
+    r = np.linalg.norm((idx - (n - 1) / 2) / (n / 2), axis=-1)
+    return (np.clip((0.8 - r) / soft, 0, 1) * depth).astype(np.float32)
+
+
+def test_a_thin_dense_layer_gets_the_sub_grid():
+    ext = np.zeros((N, N, N), np.float32)
+    ext[:, :, N // 2 - 1:N // 2 + 1] = 3.0          # two voxels, optical depth 3 each
+    for inside in (False, True):
+        ch = quality.choose(quality.medium_stats(ext, 1.0), ppv=2.0, eye_inside=inside)
+        assert ch.subgrid == 3 and ch.interpolation == "cubic"
+        assert "sub-grid 3" in ch.reason
+
+
+def test_a_smooth_thin_fog_gets_the_cheap_method():
+    ext = _ball(soft=0.8, depth=0.01, n=256)          # resolved by the grid: tiny jumps
+    med = quality.medium_stats(ext, 1.0)
+    assert med.jump < 0.02 and med.voxel_depth < 0.05
+    ch = quality.choose(med, ppv=2.0, eye_inside=True)
+    assert (ch.interpolation, ch.subgrid, ch.resolution_scale) == ("linear", 1, 1.0)
+    # Seen from outside, linear's diffusion shows: cubic.
+    assert quality.choose(med, ppv=2.0, eye_inside=False).interpolation == "cubic"
+
+
+def test_a_moderately_smooth_cloud_gets_cubic_without_the_sub_grid_from_inside():
+    med = quality.medium_stats(_ball(soft=0.8, depth=0.01, n=48), 1.0)
+    ch = quality.choose(med, ppv=2.0, eye_inside=True)
+    assert (ch.interpolation, ch.subgrid) == ("cubic", 1)
+    assert quality.choose(med, ppv=2.0, eye_inside=False).subgrid == 3
+
+
+def test_a_distant_small_volume_is_built_coarser_but_never_coarser_than_its_pixels():
+    med = quality.medium_stats(_ball(soft=0.5, depth=0.01), 1.0)
+    far = quality.choose(med, ppv=0.1, eye_inside=False)      # ten voxels per pixel
+    assert far.resolution_scale < 1.0
+    assert 0.1 / far.resolution_scale <= 0.5                    # a voxel still covers <= half a pixel
+    near = quality.choose(med, ppv=1.0, eye_inside=False)
+    assert near.resolution_scale == 1.0
+    for ppv in np.geomspace(0.01, 0.5, 17):
+        s = quality.choose(med, ppv=float(ppv), eye_inside=False).resolution_scale
+        assert s in quality.SCALE_STEPS and ppv / s <= 0.5 + 1e-9
+
+
+def test_a_sharp_medium_whose_voxels_cover_many_pixels_is_built_finer():
+    box = np.zeros((N, N, N), np.float32)
+    box[8:24, 8:24, 8:24] = 0.1
+    med = quality.medium_stats(box, 1.0)
+    assert med.jump > 0.5
+    assert quality.choose(med, ppv=8.0, eye_inside=False).resolution_scale == 2.0
+    assert quality.choose(med, ppv=1.0, eye_inside=False).resolution_scale == 1.0
+
+
+def test_target_error_moves_the_trade():
+    med = quality.medium_stats(_ball(soft=0.2, depth=0.05), 1.0)
+    strict = quality.choose(med, 2.0, False, target_error=0.001)
+    loose = quality.choose(med, 2.0, False, target_error=0.5)
+    assert strict.subgrid == 3
+    assert loose.subgrid == 1 and loose.interpolation == "linear"
+    costs = [quality.ERROR_MODEL[(c.interpolation, c.subgrid)][0]
+             for c in (quality.choose(med, 2.0, False, target_error=te) for te in np.geomspace(1e-4, 1.0, 12))]
+    assert costs == sorted(costs, reverse=True)     # a looser target never costs more
+
+
+def test_predicted_errors_order_the_methods():
+    for inside in (False, True):
+        for jump in (0.02, 0.1, 0.5, 1.0):
+            e = [quality.predicted_error(m, jump, inside) for m in (("linear", 1), ("cubic", 1), ("cubic", 3))]
+            assert e[0] > e[1] > e[2]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf, "1", None])
+def test_bad_target_error_is_a_value_error_naming_it(bad):
+    med = quality.medium_stats(_ball(0.5), 1.0)
+    with pytest.raises(ValueError, match="target_error"):
+        quality.choose(med, 1.0, False, target_error=bad)
+
+
+def test_medium_stats_inputs():
+    with pytest.raises(ValueError, match="extinction"):
+        quality.medium_stats(np.zeros((4, 4), np.float32), 1.0)
+    with pytest.raises(ValueError, match="voxel_length"):
+        quality.medium_stats(np.zeros((4, 4, 4), np.float32), 0.0)
+    empty = quality.medium_stats(np.zeros((4, 4, 4), np.float32), 1.0)
+    assert empty.empty and quality.choose(empty, 1.0, False).subgrid == 1
+    with pytest.raises(ValueError, match="target_error"):
+        quality.choose(empty, 1.0, False, target_error=True)
+    rgb = np.stack([_ball(0.5), _ball(0.5) * 2, _ball(0.5)], axis=-1)
+    assert quality.medium_stats(rgb, 1.0).voxel_depth == pytest.approx(2.0)
+    one = quality.medium_stats(np.ones((1, 1, 1), np.float32), 0.5)
+    assert one.jump == 0.0 and one.voxel_depth == 0.5
+
+
+def test_statistics_of_a_big_grid_read_a_strided_part():
+    big = np.zeros((200, 200, 200), np.float32)
+    big[50:150, 50:150, 50:150] = 1.0
+    med = quality.medium_stats(big, 1.0)
+    assert med.voxel_depth == 1.0 and med.jump == 0.0   # 99% of neighbour pairs do not jump
+    noisy = np.random.default_rng(0).random((200, 200, 200), dtype=np.float32)
+    assert quality.medium_stats(noisy, 1.0).jump > 0.5
+
+
+def test_modes_and_fixed_choices():
+    assert quality.MODES[0] == "AUTO"
+    assert (quality.DRAFT.interpolation, quality.DRAFT.subgrid) == ("linear", 1)
+    assert (quality.FINAL.interpolation, quality.FINAL.subgrid) == ("cubic", 3)
