@@ -261,7 +261,7 @@ def _restore_volume_materials():
     """Volume materials hidden from Eevee whose volumes have no ray-volume any more: restored."""
     used = _volume_materials_in_use()
     for mat in bpy.data.materials:
-        if wrap_materials.is_wrapped(mat) and not wrap_materials.composite_nodes(mat) and mat not in used:
+        if wrap_materials.is_hidden_volume(mat) and mat not in used:
             wrap_materials.unwrap(mat)
 
 
