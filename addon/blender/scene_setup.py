@@ -5,7 +5,7 @@ from mathutils import Vector
 
 from ..logic import camera_math
 from . import names, state
-from .build import joint_volumes, shadows, volume_slices, volume_update
+from .build import joint_volumes, overlap_methods, shadows, volume_slices, volume_update
 from .shading import mesh_index, node_groups, wrap_materials
 
 def errors(scene):
@@ -140,15 +140,14 @@ def setup(scene, depsgraph):
             scene.rayvolume.is_setup = False
         return reports + [("WARNING", "no visible Volume object in the scene")]
     stats = []
-    slices = scene.rayvolume.overlap_method == "SLICES"
-    # Overlapping volumes share one joint ray-volume, named after the group's first member
-    # (SLICES: the first member, the host, keeps its own; the others are drawn as slices in it).
-    plan = joint_volumes.plan(scene, depsgraph, volumes)
+    method = overlap_methods.chosen(scene)
+    # Overlapping volumes: a group per overlap_methods' method, its anchor first (JOINT: one joint
+    # ray-volume named after it; SLICES: the anchor, the host, keeps its own, the others are slices).
+    plan = overlap_methods.plan(scene, depsgraph, volumes)
     _drop_stale(scene, {state.identity(g[0]) for g in plan},
-                {state.identity(v) for g in plan for v in g[1:]} if slices else set())
+                {state.identity(v) for g in plan for v in g[1:]} if method.key == "SLICES" else set())
     for group in plan:
         obj = group[0]
-        guests = group[1:] if slices else []
         try:
             image = _image(scene, obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
@@ -156,21 +155,13 @@ def setup(scene, depsgraph):
             sampler = node_groups.sampler_group(scene, obj, image, image_rgb)
             composite = node_groups.composite_group(scene, obj, sampler)
             hull = _hull(scene, obj, sampler)
-            joint_volumes.mark_hull(hull, [obj] if slices else group)
-            volume_slices.mark_guests(hull, guests)
-            if len(group) > 1 and not slices:
-                st = joint_volumes.update(scene, depsgraph, group, hull, image, sampler, force=True)
-            else:
-                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
-            guest_stats = []
-            for g in guests:
-                volume_slices.setup(scene, obj, g, sampler, _collection(scene))
-                guest_stats.append(volume_slices.update(scene, depsgraph, obj, g, force=True))
+            method.mark(hull, group)
+            method.make(scene, group, sampler, _collection(scene))
+            st, *guest_stats = method.build(scene, depsgraph, group, hull, image, sampler, force=True)
         except volume_update.VolumeError as e:
             reports.append(("ERROR", str(e)))
-            _remove_volume(scene, state.identity(obj))
-            for g in guests:
-                _remove_volume(scene, state.identity(g))
+            for v in group:
+                _remove_volume(scene, state.identity(v))
             continue
         stats.append(st)
         stats.extend(x for x in guest_stats if x is not None)
@@ -314,28 +305,16 @@ def refresh(scene, depsgraph, force=False, tidy=False):
         sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
         if image is None or sampler is None:
             continue
-        members = joint_volumes.members_of(scene, hull, by_id)
-        if members == []:       # a member of the joint group is gone: Set Up again regroups
+        method, group = overlap_methods.group_of(scene, hull, obj, by_id)
+        if not group:       # a member of the joint group is gone: Set Up again regroups
             errors.append(f"{obj.name}: a volume of its joint group is gone; run Set Up to regroup")
             continue
         try:
-            if members:
-                st = joint_volumes.update(scene, depsgraph, members, hull, image, sampler, force=force)
-            else:
-                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
+            built = method.build(scene, depsgraph, group, hull, image, sampler, force=force, errors=errors)
         except volume_update.VolumeError as e:
             errors.append(str(e))
             continue
-        if st is not None:
-            stats.append(st)
-        for g in volume_slices.guests_of(scene, hull, by_id):     # after the host: they read its last build
-            try:
-                gst = volume_slices.update(scene, depsgraph, obj, g, force=force)
-            except volume_update.VolumeError as e:
-                errors.append(str(e))
-                continue
-            if gst is not None:
-                stats.append(gst)
+        stats.extend(st for st in built if st is not None)
         # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
         mesh_index.update(scene, depsgraph, obj, state.part(bpy.data.node_groups, scene, vid, "composite"))
     if errors:
