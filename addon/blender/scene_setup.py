@@ -126,6 +126,7 @@ def setup(scene, depsgraph):
     if volume_update.active_camera(scene) is None:
         return [("ERROR", f"scene '{scene.name}' has no camera: nothing set up")]
     state.identity(scene, create=True)
+    reports.extend(("WARNING", m) for m in _replace_legacy())
     reports.extend(("WARNING", m) for m in _tidy(scene))
     volumes = candidate_volumes(scene)
     state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"])
@@ -274,6 +275,25 @@ def _tidy(scene):
     if out:
         _restore_volume_materials()
     return out
+
+
+def _replace_legacy():
+    """Datablocks made by a version before state.py (tagged, with no scene id: found by name, one
+    collection for the whole file) are removed, their composites taken out of the materials, so
+    that Set Up makes this version's. -> messages."""
+    old = [(coll, db) for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
+                                   bpy.data.images, bpy.data.collections)
+           for db in coll if names.tagged(db) and names.SCENE_KEY not in db and db.name.startswith(names.PREFIX)
+           and not db.name.startswith(names.PREFIX + "compare")]
+    if not old:
+        return []
+    for _, g in old:
+        if isinstance(g, bpy.types.NodeTree):
+            for mat in bpy.data.materials:
+                wrap_materials.detach(mat, g)
+    for coll, db in old:
+        coll.remove(db)
+    return [f"{len(old)} datablocks made by an older version of the add-on were replaced"]
 
 
 def hulls(scene):

@@ -240,3 +240,27 @@ def test_reopened_file_refreshes_the_atlas(addon_on, tmp_path):
     px = _pixels(img)
     assert px.shape == built.shape, "the atlas came back blank"
     np.testing.assert_allclose(px, built, atol=1e-6)
+
+
+def test_set_up_replaces_the_datablocks_of_an_older_version(addon_on, tmp_path):
+    """A file set up before the ids existed: its parts (tagged, no ids, one shared collection)
+    are replaced at Set Up, not doubled."""
+    fog, cam = fog_scene(tmp_path)
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    for attr in ("objects", "meshes", "materials", "node_groups", "images", "collections"):
+        for db in getattr(bpy.data, attr):
+            for k in (names.SCENE_KEY, names.VOLUME_KEY, names.KIND_KEY, names.ID_KEY):
+                if k in db:
+                    del db[k]
+    for o in (fog, bpy.context.scene):
+        if names.ID_KEY in o:
+            del o[names.ID_KEY]
+    _state().forget()
+    reports = scene_setup.setup(bpy.context.scene, bpy.context.evaluated_depsgraph_get())
+    assert any("older version" in m for _, m in reports), reports
+    assert sorted(o.name for o in bpy.data.objects if names.tagged(o)) == ["RV_hull_Fog"]
+    assert len([c for c in bpy.data.collections if names.tagged(c)]) == 1
+    red = bpy.data.materials["Red"]
+    assert len([n for n in red.node_tree.nodes if n.name.startswith(names.PREFIX + "composite")]) == 1
+    assert bpy.ops.rayvolume.remove() == {"FINISHED"}
+    assert names.WRAP_KEY not in red and not any(names.tagged(d) for d in bpy.data.objects)
