@@ -325,10 +325,11 @@ def refresh(scene, depsgraph, force=False, tidy=False):
         sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
         if image is None or sampler is None:
             continue
-        method, group = overlap_methods.group_of(scene, hull, obj, by_id)
-        if not group:       # a member of the joint group is gone: Set Up again regroups
-            errors.append(f"{obj.name}: a volume of its joint group is gone; run Set Up to regroup")
-            continue
+        method, group, gone = overlap_methods.group_of(scene, hull, obj, by_id)
+        if gone:            # members that left the scene: the group goes on without them
+            method.mark(hull, group)
+            errors.append(f"{obj.name}: {gone} volume(s) of its overlap group left the scene; drawn without "
+                          "them (run Set Up to regroup)")
         try:
             built = method.build(scene, depsgraph, group, hull, image, sampler, force=force, errors=errors)
         except volume_update.VolumeError as e:

@@ -264,3 +264,24 @@ def test_set_up_replaces_the_datablocks_of_an_older_version(addon_on, tmp_path):
     assert len([n for n in red.node_tree.nodes if n.name.startswith(names.PREFIX + "composite")]) == 1
     assert bpy.ops.rayvolume.remove() == {"FINISHED"}
     assert names.WRAP_KEY not in red and not any(names.tagged(d) for d in bpy.data.objects)
+
+
+def test_joint_group_follows_a_renamed_member_and_goes_on_without_a_deleted_one(addon_on, tmp_path):
+    scene = bpy.context.scene
+    two_interpenetrating(tmp_path)
+    _animate_camera(scene.camera, second=(5.5, -4.0, 4.2))
+    scene.rayvolume.overlap_method = "JOINT"
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    a_obj = bpy.data.objects["CloudA"]
+    img = _atlas_of_hull(_hull_of(a_obj))
+    px1 = _pixels(img).copy()
+    bpy.data.objects["CloudB"].name = "Puff"
+    scene.frame_set(2)
+    px2 = _pixels(img).copy()
+    assert not np.array_equal(px1, px2), "the joint group stopped updating after a member's rename"
+    bpy.data.objects.remove(bpy.data.objects["Puff"])
+    scene.frame_set(1)
+    assert any("left the scene" in e for e in _errors(scene)), _errors(scene)
+    assert names.MEMBERS_KEY not in _hull_of(a_obj)          # CloudA alone now
+    px3 = _pixels(img)
+    assert px3.shape != px1.shape or not np.array_equal(px1, px3)   # built without the deleted volume

@@ -72,13 +72,12 @@ def member_ids(hull):
 
 
 def members_of(scene, hull, by_id=None):
-    """-> the member objects recorded on a hull, or None when it is a single volume's / one is gone.
-    by_id: state.volumes_by_id(scene), if the caller has it."""
+    """-> the member objects recorded on a hull that are still in the scene (by id), or None when
+    it is a single volume's. by_id: state.volumes_by_id(scene), if the caller has it."""
     if names.MEMBERS_KEY not in hull:
         return None
     by_id = state.volumes_by_id(scene) if by_id is None else by_id
-    objs = [by_id.get(v) for v in json.loads(hull[names.MEMBERS_KEY])]
-    return objs if all(o is not None for o in objs) else []
+    return [by_id[v] for v in member_ids(hull) if v in by_id]
 
 
 def update(scene, depsgraph, members, hull, image, sampler, force=False):

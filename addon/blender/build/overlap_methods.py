@@ -82,11 +82,12 @@ def plan(scene, depsgraph, volumes):
 
 
 def group_of(scene, hull, anchor, by_id=None):
-    """-> (method, group) a hull stands for, read from what mark() recorded; the group is [] when
-    a member of a joint group is gone (Set Up again regroups)."""
+    """-> (method, group, gone): what a hull stands for, read from what mark() recorded (the
+    members still in the scene), and how many members left the scene since."""
     members = joint_volumes.members_of(scene, hull, by_id)
     if members is not None:
-        return METHODS["JOINT"], members
+        return METHODS["JOINT"], members, len(joint_volumes.member_ids(hull)) - len(members)
     if volume_slices.guest_ids(hull):
-        return METHODS["SLICES"], [anchor] + volume_slices.guests_of(scene, hull, by_id)
-    return METHODS["SEPARATE"], [anchor]
+        guests = volume_slices.guests_of(scene, hull, by_id)
+        return METHODS["SLICES"], [anchor] + guests, len(volume_slices.guest_ids(hull)) - len(guests)
+    return METHODS["SEPARATE"], [anchor], 0
