@@ -86,6 +86,29 @@ def pixels_per_voxel(voxel_length, distance, focal_pixels, orthographic_scale=No
     return float(voxel_length) * float(focal_pixels) / max(float(distance), 1e-12)
 
 
+def view_footprint(array_to_world, shape, camera_world, orthographic, focal_pixels=None, ortho_scale=None,
+                   width_pixels=None):
+    """-> (pixels per voxel at the volume's nearest part, eye inside the volume's box).
+
+    array_to_world: 4x4 voxel index -> world; camera_world: the camera's 4x4 matrix_world;
+    focal_pixels: the perspective focal length in pixels (lens / sensor x image width); for an
+    orthographic camera ortho_scale (world units across) and width_pixels."""
+    m = np.asarray(array_to_world, dtype=np.float64)
+    cam = np.asarray(camera_world, dtype=np.float64)
+    voxel = float(np.linalg.norm(m[:3, :3], axis=0).max())
+    eye = np.linalg.solve(m[:3, :3], cam[:3, 3] - m[:3, 3])
+    hi = np.asarray(shape, dtype=np.float64) - 1.0
+    inside = bool(np.all(eye >= -0.5) and np.all(eye <= hi + 0.5))
+    if orthographic:
+        return pixels_per_voxel(voxel, 1.0, None, ortho_scale, width_pixels), inside
+    # Nearest point of the box to the eye, in world lengths (index space is not isometric).
+    nearest = np.clip(eye, -0.5, hi + 0.5)
+    distance = float(np.linalg.norm(m[:3, :3] @ (nearest - eye)))
+    if inside or distance <= voxel:
+        distance = voxel        # a voxel at the eye: as big as it gets, capped at one voxel away
+    return pixels_per_voxel(voxel, distance, focal_pixels), inside
+
+
 def _coarser_scale(ppv):
     """The coarsest step at which a voxel still covers at most half a pixel (never coarser than
     what the pixels resolve). Scaling by s makes a voxel cover ppv / s pixels."""

@@ -116,3 +116,26 @@ def test_modes_and_fixed_choices():
     assert quality.MODES[0] == "AUTO"
     assert (quality.DRAFT.interpolation, quality.DRAFT.subgrid) == ("linear", 1)
     assert (quality.FINAL.interpolation, quality.FINAL.subgrid) == ("cubic", 3)
+
+
+def _cam(position):
+    m = np.eye(4)
+    m[:3, 3] = position
+    return m
+
+
+def test_view_footprint_perspective_and_orthographic():
+    a2w = np.diag([0.1, 0.1, 0.1, 1.0])          # 10 cm voxels, box 0..3.1 m
+    a2w[:3, 3] = (0.0, 0.0, 0.0)
+    shape = (32, 32, 32)
+    ppv, inside = quality.view_footprint(a2w, shape, _cam((1.5, 1.5, 1.5)), False, focal_pixels=1000.0)
+    assert inside and ppv == pytest.approx(1000.0)      # capped at one voxel away
+    ppv, inside = quality.view_footprint(a2w, shape, _cam((1.5, 1.5, 103.15)), False, focal_pixels=1000.0)
+    assert not inside and ppv == pytest.approx(0.1 * 1000.0 / 100.0, rel=1e-6)
+    ppv, inside = quality.view_footprint(a2w, shape, _cam((1.5, 1.5, 50.0)), True, ortho_scale=8.0,
+                                         width_pixels=160)
+    assert not inside and ppv == pytest.approx(0.1 * 160 / 8.0)
+    # Anisotropic voxels: the largest length counts.
+    a2w[2, 2] = 0.5
+    ppv, _ = quality.view_footprint(a2w, shape, _cam((1.5, 1.5, 1000.0)), True, ortho_scale=10.0, width_pixels=100)
+    assert ppv == pytest.approx(0.5 * 100 / 10.0)
