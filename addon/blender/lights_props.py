@@ -10,6 +10,7 @@ def _tag(self, context):
 
 
 class RV_PG_light_settings(bpy.types.PropertyGroup):
+    """How a light acts on the ray-volumes"""
     use_scattering: BoolProperty(name="Lights Ray-Volumes", default=True, update=_tag,
                                  description="This light scatters in the ray-volumes (one transmittance "
                                              "build per lit volume, reused while neither moves)")

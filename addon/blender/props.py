@@ -17,11 +17,16 @@ def _subgrid_ok(self, context):
 
 
 class RV_PG_volume_settings(bpy.types.PropertyGroup):
-    use_override: BoolProperty(name="Override Scene Settings", default=False)
+    """Ray-volume settings of one Volume object"""
+    use_override: BoolProperty(name="Override Scene Settings", default=False,
+                               description="Use this volume's own interpolation, sub-grid and resolution scale "
+                                           "instead of the scene's")
     enabled: BoolProperty(name="Use Ray-Volume", default=True,
                           description="Build a ray-volume for this Volume object")
-    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
-    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok)
+    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC",
+                                description="How each shell of the wavefront reads the one before it")
+    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
+                         description="1, or 3 for the paper's 3x denser shell lattice (slower, most accurate)")
     resolution_scale: FloatProperty(name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0,
                                     default=1.0, description=SCALE_HELP)
     use_lighting: BoolProperty(name="Lit by Scene Lights", default=True,
@@ -30,14 +35,17 @@ class RV_PG_volume_settings(bpy.types.PropertyGroup):
 
 
 class RV_PG_scene_settings(bpy.types.PropertyGroup):
+    """Ray-volume settings of the scene"""
     enabled: BoolProperty(name="Per-Frame Updates", default=True,
                           description="Rebuild the ray-volumes when the camera, frame or material changes")
-    is_setup: BoolProperty(name="Set Up", default=False, options={"HIDDEN"})
+    is_setup: BoolProperty(name="Set Up", default=False, options={"HIDDEN"},
+                           description="Set Up has run in this scene (Remove clears it)")
     # Default cubic: on oblique views plain linear blurs light enough to lose to Eevee's own
     # volumetrics (36.2 vs 37.9 dB on the cloud test scene; cubic 46.8 dB, cubic + sub-grid 58.6 dB).
-    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC")
+    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC",
+                                description="How each shell of the wavefront reads the one before it")
     subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
-                         description="1, or 3 for the paper's 3x denser shell lattice")
+                         description="1, or 3 for the paper's 3x denser shell lattice (slower, most accurate)")
     resolution_scale: FloatProperty(
         name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0, default=1.0,
         description=SCALE_HELP)
@@ -46,7 +54,9 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
     # Slices by default: measured against Cycles they beat the joint ray-volume on both overlap test
     # scenes (46.5 / 52.0 dB against 43.5 / 48.1) at a twentieth of its frame time; the joint grid
     # is what a bake needs (docs/overlap.md).
-    overlap_method: EnumProperty(name="Overlapping Volumes", default="SLICES", items=[
+    overlap_method: EnumProperty(name="Overlapping Volumes", default="SLICES",
+                                 description="How volumes whose boxes overlap are drawn together (Set Up again "
+                                             "after changing it)", items=[
         ("JOINT", "Joint Ray-Volume", "Volumes whose boxes overlap are resampled into one grid and built once"),
         ("SEPARATE", "Separate", "Each volume keeps its own ray-volume; overlapping ones ignore each other"),
         ("SLICES", "Translucent Slices", "The paper's scheme: the largest volume of a group keeps its ray-volume, "
@@ -55,13 +65,19 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
                                  description="Translucent Slices: view-depth spacing of the slices, in the "
                                              "volume's smallest voxel size")
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
-    cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
+    cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/",
+                                    description="Where Bake writes the ray-volume images (relative to the .blend)")
     # Last build, shown in the panel (seconds).
-    time_read: FloatProperty(name="Reading", default=0.0, options={"SKIP_SAVE"})
-    time_core: FloatProperty(name="Core", default=0.0, options={"SKIP_SAVE"})
-    time_upload: FloatProperty(name="Upload", default=0.0, options={"SKIP_SAVE"})
-    voxels_built: IntProperty(name="Voxels Built", default=0, options={"SKIP_SAVE"})
-    voxels_total: IntProperty(name="Voxels Total", default=0, options={"SKIP_SAVE"})
+    time_read: FloatProperty(name="Reading", default=0.0, options={"SKIP_SAVE"},
+                             description="Last build: reading the grids and evaluating the material (s)")
+    time_core: FloatProperty(name="Core", default=0.0, options={"SKIP_SAVE"},
+                             description="Last build: the ray-volume itself (s)")
+    time_upload: FloatProperty(name="Upload", default=0.0, options={"SKIP_SAVE"},
+                               description="Last build: writing the images and node values (s)")
+    voxels_built: IntProperty(name="Voxels Built", default=0, options={"SKIP_SAVE"},
+                              description="Last build: voxels the core computed (the part in view)")
+    voxels_total: IntProperty(name="Voxels Total", default=0, options={"SKIP_SAVE"},
+                              description="Last build: voxels of the set-up volumes")
     compare_psnr: FloatProperty(name="PSNR vs Cycles", default=0.0, options={"SKIP_SAVE"},
                                 description="Last Compare with Cycles result (dB); 0: not run")
 

@@ -95,7 +95,8 @@ class RAYVOLUME_OT_compare_cycles(bpy.types.Operator):
     bl_label = "Compare with Cycles"
 
     width: IntProperty(name="Width", default=160, min=16, max=1920, description="Width of both renders in pixels")
-    samples: IntProperty(name="Cycles Samples", default=64, min=1, max=4096)
+    samples: IntProperty(name="Cycles Samples", default=64, min=1, max=4096,
+                         description="Samples of the Cycles reference render")
 
     def execute(self, context):
         scene = context.scene

@@ -10,6 +10,7 @@ class RAYVOLUME_PT_lighting(bpy.types.Panel):
     bl_region_type = "WINDOW"
     bl_context = "render"
     bl_parent_id = "RAYVOLUME_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         col = self.layout.column()
@@ -35,6 +36,8 @@ class RAYVOLUME_PT_light(bpy.types.Panel):
 
     def draw(self, context):
         s = context.object.data.rayvolume
+        self.layout.use_property_split = True
+        self.layout.use_property_decorate = False
         col = self.layout.column()
         col.prop(s, "use_scattering")
         sub = col.column()

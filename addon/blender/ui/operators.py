@@ -47,7 +47,8 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
 
     frame_start: IntProperty(name="Start", default=-1, description="-1: the scene's start")
     frame_end: IntProperty(name="End", default=-1, description="-1: the scene's end")
-    directory: StringProperty(name="Folder", subtype="DIR_PATH", default="")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", default="",
+                              description="Empty: the scene's Bake Folder")
 
     def execute(self, context):
         scene = context.scene

@@ -4,42 +4,93 @@ import bpy
 from .. import names, scene_setup
 
 
-class RAYVOLUME_PT_main(bpy.types.Panel):
-    bl_label = "Ray-Volume Fog"
+class _RenderTab:
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "render"
 
+
+def _split(layout):
+    # Blender's convention for properties editors: labels left, values right, no keyframe dots.
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout.column()
+
+
+class RAYVOLUME_PT_main(_RenderTab, bpy.types.Panel):
+    bl_label = "Ray-Volume Fog"
+
     def draw(self, context):
         s = context.scene.rayvolume
-        col = self.layout.column()
+        col = _split(self.layout)
+        row = col.row(align=True)
+        row.operator("rayvolume.setup", text="Set Up")
+        row.operator("rayvolume.remove", text="Remove")
+        col.prop(s, "enabled")
+        for e in scene_setup.last_errors:
+            col.label(text=e, icon="ERROR")
+
+
+class RAYVOLUME_PT_quality(_RenderTab, bpy.types.Panel):
+    bl_label = "Quality"
+    bl_parent_id = "RAYVOLUME_PT_main"
+
+    def draw(self, context):
+        s = context.scene.rayvolume
+        col = _split(self.layout)
         col.prop(s, "interpolation")
         col.prop(s, "subgrid")
         col.prop(s, "resolution_scale")
-        col.prop(s, "threads")
         col.prop(s, "use_culling")
+        col.prop(s, "threads")
+
+
+class RAYVOLUME_PT_several(_RenderTab, bpy.types.Panel):
+    bl_label = "Several Volumes"
+    bl_parent_id = "RAYVOLUME_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.rayvolume
+        col = _split(self.layout)
         col.prop(s, "overlap_method")
-        if s.overlap_method == "SLICES":
-            col.prop(s, "slice_spacing")
-        col.prop(s, "enabled")
-        col.prop(s, "cache_directory")
-        row = col.row(align=True)
-        row.operator("rayvolume.setup", text="Set Up")
-        row.operator("rayvolume.bake", text="Bake")
-        row.operator("rayvolume.remove", text="Remove")
-        if s.is_setup:
-            box = col.box()
-            box.label(text=f"Last build: reading {s.time_read * 1e3:.1f} ms, core {s.time_core * 1e3:.1f} ms, "
-                           f"upload {s.time_upload * 1e3:.1f} ms")
-            box.label(text=f"Voxels built: {s.voxels_built} of {s.voxels_total}")
-            row = box.row()
-            row.operator("rayvolume.compare_cycles")
-            if s.compare_psnr > 0.0:
-                row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
-            for note in render_cost_notes(context.scene):
-                box.label(text=note, icon="INFO")
-        for e in scene_setup.last_errors:
-            col.label(text=e, icon="ERROR")
+        sub = col.column()
+        sub.active = s.overlap_method == "SLICES"
+        sub.prop(s, "slice_spacing")
+
+
+class RAYVOLUME_PT_bake(_RenderTab, bpy.types.Panel):
+    bl_label = "Bake"
+    bl_parent_id = "RAYVOLUME_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        col = _split(self.layout)
+        col.prop(context.scene.rayvolume, "cache_directory")
+        col.operator("rayvolume.bake", text="Bake")
+
+
+class RAYVOLUME_PT_statistics(_RenderTab, bpy.types.Panel):
+    bl_label = "Statistics"
+    bl_parent_id = "RAYVOLUME_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene.rayvolume.is_setup
+
+    def draw(self, context):
+        s = context.scene.rayvolume
+        col = self.layout.column()
+        col.label(text=f"Last build: reading {s.time_read * 1e3:.1f} ms, core {s.time_core * 1e3:.1f} ms, "
+                       f"upload {s.time_upload * 1e3:.1f} ms")
+        col.label(text=f"Voxels built: {s.voxels_built} of {s.voxels_total}")
+        row = col.row()
+        row.operator("rayvolume.compare_cycles")
+        if s.compare_psnr > 0.0:
+            row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
+        for note in render_cost_notes(context.scene):
+            col.label(text=note, icon="INFO")
 
 
 def render_cost_notes(scene):
@@ -74,7 +125,7 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
 
     def draw(self, context):
         o = context.object.rayvolume
-        col = self.layout.column()
+        col = _split(self.layout)
         col.prop(o, "enabled")
         col.prop(o, "use_override")
         sub = col.column()
@@ -85,7 +136,8 @@ class RAYVOLUME_PT_object(bpy.types.Panel):
         col.prop(o, "use_lighting")
 
 
-CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_object)
+CLASSES = (RAYVOLUME_PT_main, RAYVOLUME_PT_quality, RAYVOLUME_PT_several, RAYVOLUME_PT_bake, RAYVOLUME_PT_statistics,
+           RAYVOLUME_PT_object)
 
 
 # classes registered in order, unregistered in reverse
