@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import bpy
+import pytest
 import numpy as np
 
 import scenes as S
@@ -109,3 +110,90 @@ def test_extension_installs_enables_and_runs(tmp_path):
     r = subprocess.run([sys.executable, str(script), zip_path, str(tmp_path / "fog.vdb")],
                        capture_output=True, text=True, env=env, cwd=str(tmp_path), timeout=300)
     assert "EXTENSION-OK" in r.stdout, r.stdout[-3000:] + r.stderr[-3000:]
+
+
+# -- issue 18: bake defects ------------------------------------------------------------------------
+def _fog_scene(tmp_path, frames=2):
+    path = S.write_vdb(tmp_path / "fog.vdb", {"density": S.ball(10)}, voxel_size=0.1)
+    S.volume_object(path, material=S.fog_material())
+    cam = S.camera((3, -3, 2), (0.5, 0.5, 0.5))
+    for f in range(1, frames + 1):
+        cam.location = (3 - 0.5 * f, -3 + f, 2)
+        cam.keyframe_insert("location", frame=f)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    scene.frame_set(1)
+    return scene
+
+
+def test_setup_and_bake_again_after_a_bake(addon_on, tmp_path):
+    scene = _fog_scene(tmp_path)
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    out = str(tmp_path / "bake")
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=out) == {"FINISHED"}
+    first = S.read_exr(os.path.join(out, "RV_atlas_Fog_0002.exr"))
+    # Bake again: the same files, the images a sequence again.
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=out) == {"FINISHED"}
+    assert np.array_equal(S.read_exr(os.path.join(out, "RV_atlas_Fog_0002.exr")), first)
+    assert bpy.data.images["RV_atlas_Fog"].source == "SEQUENCE"
+    # Set Up after a bake: live again, per-frame updates on.
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    img = bpy.data.images["RV_atlas_Fog"]
+    assert img.source == "GENERATED" and scene.rayvolume.enabled
+    from addon.blender.build import volume_update
+    n = volume_update.build_count
+    scene.frame_set(2)
+    assert volume_update.build_count == n + 1
+    px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
+    img.pixels.foreach_get(px)
+    assert np.allclose(first[::-1].reshape(-1, 3), px.reshape(-1, 4)[:, :3], atol=1e-6)
+    bpy.ops.rayvolume.remove()
+
+
+def test_remove_after_a_bake_restores_per_frame_updates(addon_on, tmp_path):
+    scene = _fog_scene(tmp_path)
+    bpy.ops.rayvolume.setup()
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(tmp_path / "bake")) == {"FINISHED"}
+    assert not scene.rayvolume.enabled      # baked: the handlers keep off the sequence
+    bpy.ops.rayvolume.remove()
+    assert scene.rayvolume.enabled
+    from addon.blender.build import volume_update
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    n = volume_update.build_count
+    scene.frame_set(2)
+    assert volume_update.build_count == n + 1
+    bpy.ops.rayvolume.remove()
+
+
+def test_bake_stops_at_a_missing_vdb_frame(addon_on, tmp_path):
+    for f in (1, 2, 3):
+        S.write_vdb(tmp_path / f"fog_{f:04d}.vdb", {"density": S.ball(10, radius=0.2 + 0.05 * f)}, voxel_size=0.1)
+    fog = S.volume_object(str(tmp_path / "fog_0001.vdb"), material=S.fog_material())
+    fog.data.is_sequence = True
+    fog.data.frame_start, fog.data.frame_duration = 1, 3
+    S.camera((3, -3, 2), (0.5, 0.5, 0.5))
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    os.remove(tmp_path / "fog_0002.vdb")
+    out = tmp_path / "bake"
+    with pytest.raises(RuntimeError) as e:      # an operator's ERROR report raises from bpy.ops
+        bpy.ops.rayvolume.bake(frame_start=1, frame_end=3, directory=str(out))
+    assert "frame 2" in str(e.value) and "fog_0002.vdb" in str(e.value)
+    left = sorted(os.path.basename(f) for f in glob.glob(str(out / "*")))
+    assert not any("0002" in f or "0003" in f for f in left), left
+    assert bpy.data.images["RV_atlas_Fog"].source == "GENERATED"   # not switched to a broken sequence
+    bpy.ops.rayvolume.remove()
+
+
+def test_bake_refuses_a_relative_folder_in_an_unsaved_file(addon_on, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    scene = _fog_scene(tmp_path)
+    bpy.ops.rayvolume.setup()
+    assert not bpy.data.filepath and scene.rayvolume.cache_directory == "//rayvolume_bake/"
+    with pytest.raises(RuntimeError) as e:
+        bpy.ops.rayvolume.bake(frame_start=1, frame_end=1)
+    assert "save" in str(e.value).lower() and "//rayvolume_bake/" in str(e.value)
+    assert not os.path.exists(tmp_path / "rayvolume_bake")
+    assert not glob.glob(str(tmp_path / "**" / "*.exr"), recursive=True)
+    bpy.ops.rayvolume.remove()

@@ -74,6 +74,10 @@ def _data_key(obj, depsgraph):
         # Procedural: anything in the depsgraph may change it; key on the frame and modifiers.
         return ("procedural", depsgraph.scene.frame_current,
                 tuple((m.name, m.type) for m in obj.modifiers))
+    if obj.data.is_sequence and not grids.frame_filepath:
+        # This frame's file is missing (Blender then names no file): a key of its own, so that the
+        # read reports it instead of the last frame's build standing in for it.
+        return ("missing", depsgraph.scene.frame_current, obj.data.filepath)
     path = grids.frame_filepath or obj.data.filepath
     path = bpy.path.abspath(path, library=obj.data.library)
     try:

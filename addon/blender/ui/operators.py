@@ -1,6 +1,6 @@
 """Operators: Setup, Remove, Bake. Problems are reported naming the object, never raised."""
 import bpy
-from bpy.props import IntProperty, StringProperty
+from bpy.props import EnumProperty, IntProperty, StringProperty
 
 from .. import bake, scene_setup
 
@@ -17,6 +17,7 @@ class RAYVOLUME_OT_setup(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
+        bake.unbake(context.scene)    # after a bake: live again (the baked files stay on disk)
         reports = scene_setup.setup(context.scene, context.evaluated_depsgraph_get())
         if not context.scene.rayvolume.is_setup:
             _report_all(self, reports)
@@ -35,6 +36,7 @@ class RAYVOLUME_OT_remove(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
+        bake.unbake(context.scene)    # per-frame updates back as they were before a bake
         scene_setup.remove(context.scene)
         return {"FINISHED"}
 
@@ -48,14 +50,22 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
     frame_start: IntProperty(name="Start", default=-1, description="-1: the scene's start")
     frame_end: IntProperty(name="End", default=-1, description="-1: the scene's end")
     directory: StringProperty(name="Folder", subtype="DIR_PATH", default="")
+    step: EnumProperty(name="Step", default="ALL", items=[
+        ("ALL", "Write and Switch", "Write the range's files, then switch the scene to them"),
+        ("WRITE", "Write Only", "Write the range's files only (a render farm's chunk; docs/farms.md)"),
+        ("SWITCH", "Switch Only", "Switch the scene to the range's files, already written (all must be there)")])
 
     def execute(self, context):
         scene = context.scene
         start = scene.frame_start if self.frame_start < 0 else self.frame_start
         end = scene.frame_end if self.frame_end < 0 else self.frame_end
-        folder = self.directory or scene.rayvolume.cache_directory
         if end < start:
             self.report({"ERROR"}, f"bake: frame_end {end} is before frame_start {start}")
+            return {"CANCELLED"}
+        try:
+            folder = bake.resolve_folder(self.directory or scene.rayvolume.cache_directory)
+        except bake.BakeError as e:
+            self.report({"ERROR"}, f"bake failed: {e}")
             return {"CANCELLED"}
         if not scene.rayvolume.is_setup:
             reports = scene_setup.setup(scene, context.evaluated_depsgraph_get())
@@ -66,6 +76,7 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
         if sliced:
             # Slices follow the camera every frame, so a file without Python could not replay them:
             # the overlapping volumes are set up again as one joint ray-volume, which bakes.
+            bake.unbake(scene)
             scene.rayvolume.overlap_method = "JOINT"
             reports = scene_setup.setup(scene, context.evaluated_depsgraph_get())
             _report_all(self, reports)
@@ -73,11 +84,18 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
                                      "camera and cannot be baked; set up again as a joint ray-volume "
                                      "(Overlapping Volumes: Joint Ray-Volume) for the bake")
         try:
-            written = bake.bake(context, start, end, folder)
-        except (OSError, RuntimeError) as e:
+            written = 0
+            if self.step in {"ALL", "WRITE"}:
+                written = bake.write(context, start, end, folder)
+            if self.step in {"ALL", "SWITCH"}:
+                bake.switch(context, start, end, folder)
+        except (OSError, RuntimeError, bake.BakeError) as e:
             self.report({"ERROR"}, f"bake failed: {e}")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"baked {written} images to {bpy.path.abspath(folder)}")
+        if self.step == "SWITCH":
+            self.report({"INFO"}, f"switched to the baked frames {start}-{end} in {folder}")
+        else:
+            self.report({"INFO"}, f"baked {written} images to {folder}")
         return {"FINISHED"}
 
 
