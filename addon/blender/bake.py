@@ -79,6 +79,9 @@ def write_exr(path, rgba):
                 raise OSError(f"cannot create {path}: {oiio.geterror()}")
             spec = oiio.ImageSpec(w, h, 4, "float")
             spec.attribute("compression", "zip")
+            # No capture date (OpenEXR's capDate, set by OpenImageIO otherwise): the same frame
+            # baked twice, or by two machines, gives the same bytes (docs/farms.md).
+            spec.attribute("DateTime", "")
             if not out.open(tmp, spec):
                 raise OSError(f"cannot open {path}: {out.geterror()}")
             ok = out.write_image(np.ascontiguousarray(rgba[::-1]))

@@ -310,6 +310,8 @@ def finish(obj, hull, image, sampler, color, trans, shape, a2o, key, scene=None,
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
         if scene is not None:
             mesh_index.update(scene, depsgraph, obj, composite, a2o)
+    else:   # no mesh uses the composite, so a saved and reopened file has none: the hull still needs these
+        node_groups.set_sampler_constants(sampler, layout)
     corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
         _update_hull(hull, corners, camera_math.hull_corners(shape, np.eye(4)))
