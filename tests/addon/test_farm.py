@@ -174,3 +174,34 @@ def test_farm_steps_exit_nonzero_with_the_frame_and_reason(addon_on, tmp_path):
     r = farm("switch", 3, 5, blend=blend)
     assert r.returncode == 1 and "frame 4: not baked" in r.stderr.strip().splitlines()[-1]
     assert os.path.getmtime(blend) == mtime
+
+
+def test_bat_packed_copy_renders_on_two_workers_as_the_original(addon_on, tmp_path):
+    """The floor of issue 23: a BAT-packed copy of the baked scene, in another folder, rendered by two
+    worker processes over disjoint frames without the add-on, equals one process rendering the original."""
+    bat = _bat()
+    if bat is None:
+        pytest.skip("blender-asset-tracer not installed (pip install blender-asset-tracer zstandard)")
+    blend = make_project(tmp_path / "proj", render_size=(80, 45))
+    assert farm("bake", 1, FRAMES, blend=blend).returncode == 0
+    r = farm("switch", 1, FRAMES, blend=blend)
+    assert r.returncode == 0, r.stderr
+    packed = tmp_path / "farm_storage" / "job"
+    r = subprocess.run([bat, "pack", str(blend), str(packed)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert len(glob.glob(str(packed / "rayvolume_bake" / "*.exr"))) == FRAMES * 3
+    r = farm("render", 2, 4, "--output", "//render/f_####", blend=blend)
+    assert r.returncode == 0, r.stderr[-2000:]
+    # The original is moved away while the workers render: the copy must hold everything itself.
+    os.rename(tmp_path / "proj", tmp_path / "proj_away")
+    for a, b in ((2, 3), (4, 4)):      # farm.py's render step registers no add-on
+        r = farm("render", a, b, "--output", "//render/f_####", blend=packed / "scene.blend")
+        assert r.returncode == 0, r.stderr[-2000:]
+    for f in (2, 3, 4):
+        orig = S.read_exr(str(tmp_path / "proj_away" / "render" / f"f_{f:04d}.exr"))
+        copy = S.read_exr(str(packed / "render" / f"f_{f:04d}.exr"))
+        assert np.array_equal(orig, copy), (f, float(np.abs(orig - copy).max()))
+        # The fog is there (a missing image would render magenta or nothing).
+        assert orig.max() > 0.05 and not np.any((orig[..., 0] > 0.9) & (orig[..., 2] > 0.9) & (orig[..., 1] < 0.1))
+    f2, f4 = (S.read_exr(str(packed / "render" / f"f_{f:04d}.exr")) for f in (2, 4))
+    assert not np.array_equal(f2, f4)
