@@ -63,9 +63,13 @@ def main(argv):
         elif a in ("-f", "--render-frame"):
             i += 1
             scene = bpy.context.scene
+            pattern = scene.render.filepath
             for f in _frames(args[i]):
                 scene.frame_set(f)
+                scene.render.filepath = pattern
+                scene.render.filepath = scene.render.frame_path(frame=f)   # write_still fills in no '#'
                 bpy.ops.render.render(write_still=True)
+            scene.render.filepath = pattern
         elif a in ("-a", "--render-anim"):
             bpy.ops.render.render(animation=True)
         elif a.startswith("-"):

@@ -205,3 +205,60 @@ def test_bat_packed_copy_renders_on_two_workers_as_the_original(addon_on, tmp_pa
         assert orig.max() > 0.05 and not np.any((orig[..., 0] > 0.9) & (orig[..., 2] > 0.9) & (orig[..., 1] < 0.1))
     f2, f4 = (S.read_exr(str(packed / "render" / f"f_{f:04d}.exr")) for f in (2, 4))
     assert not np.array_equal(f2, f4)
+
+
+# -- the Flamenco job type's tasks, run as a worker would run them ----------------------------------
+FAKE_BLENDER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fake_blender.py")
+
+
+def compile_flamenco_job(tmp_path, settings):
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("node is not installed: the Flamenco job type cannot be compiled here")
+    s = tmp_path / "flamenco_settings.json"
+    s.write_text(json.dumps(settings))
+    r = subprocess.run([node, os.path.join(REPO, "tests", "logic", "flamenco_harness.js"),
+                        os.path.join(REPO, "tools", "flamenco", "rayvolume.js"), str(s)],
+                       capture_output=True, text=True, timeout=60, check=True)
+    return json.loads(r.stdout)["tasks"]
+
+
+def run_task(task):
+    """A Flamenco worker's blender-render command: {exe} {exeArgs} {argsBefore} {blendfile} {args},
+    Blender being tests/addon/fake_blender.py; workers of the rayvolume-bake type have the add-on."""
+    env = dict(os.environ, RV_ADDON="1" if task["type"] == "rayvolume-bake" else "0")
+    for cmd in task["commands"]:
+        assert cmd["name"] == "blender-render", cmd
+        p = cmd["parameters"]
+        assert (p["exe"], p["exeArgs"]) == ("{blender}", "{blenderArgs}")
+        argv = [sys.executable, FAKE_BLENDER, "-b", "-y", *p["argsBefore"], p["blendfile"], *p["args"]]
+        r = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=600)
+        if r.returncode != 0:
+            return r
+    return r
+
+
+def test_flamenco_job_tasks_bake_switch_and_render(addon_on, tmp_path):
+    blend = make_project(tmp_path / "proj", render_size=(48, 27))
+    settings = {"frames": "1-3", "bake": True, "bake_chunk_size": 2, "chunk_size": 3,
+                "bake_folder": "//rayvolume_bake/", "render_output_path": str(tmp_path / "render" / "######"),
+                "blendfile": str(blend), "fps": 24.0, "format": "OPEN_EXR", "image_file_extension": ".exr"}
+    tasks = compile_flamenco_job(tmp_path, settings)
+    assert [(t["name"], t["type"]) for t in tasks] == [
+        ("bake-1,2", "rayvolume-bake"), ("bake-3", "rayvolume-bake"), ("bake-switch", "rayvolume-bake"),
+        ("render-1-3", "blender")]
+    # A failing bake task fails (non-zero) and names the frame; the job would stop there.
+    vdb = tmp_path / "proj" / "vdb" / "fog_0003.vdb"
+    os.rename(vdb, str(vdb) + ".away")
+    r = run_task(tasks[1])
+    assert r.returncode == 1 and "bake failed: frame 3: Fog: fog_0003.vdb not found" in r.stderr, r.stderr[-2000:]
+    os.rename(str(vdb) + ".away", vdb)
+    for t in tasks:     # in the job's order, which has every dependency first
+        r = run_task(t)
+        assert r.returncode == 0, (t["name"], r.stderr[-2000:])
+    frames = [S.read_exr(str(tmp_path / "render" / f"{f:06d}.exr")) for f in (1, 2, 3)]
+    assert all(f.shape == (27, 48, 3) and f.max() > 0.05 for f in frames)
+    assert not np.array_equal(frames[0], frames[2])
+    bpy.ops.wm.open_mainfile(filepath=str(blend))      # the job's .blend was switched and saved
+    assert bpy.data.images["RV_atlas_Fog"].source == "SEQUENCE"
+    assert not bpy.context.scene.rayvolume.enabled
