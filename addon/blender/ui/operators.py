@@ -92,6 +92,9 @@ class RAYVOLUME_OT_bake(bpy.types.Operator):
         except (OSError, RuntimeError, bake.BakeError) as e:
             self.report({"ERROR"}, f"bake failed: {e}")
             return {"CANCELLED"}
+        if self.step in {"ALL", "SWITCH"} and not bpy.data.filepath:
+            self.report({"WARNING"}, "bake: the file is not saved, so the baked images have absolute paths, which "
+                                     "render farms do not copy (docs/farms.md); save the file and bake again for a farm")
         if self.step == "SWITCH":
             self.report({"INFO"}, f"switched to the baked frames {start}-{end} in {folder}")
         else:
