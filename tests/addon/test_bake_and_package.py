@@ -197,3 +197,18 @@ def test_bake_refuses_a_relative_folder_in_an_unsaved_file(addon_on, tmp_path, m
     assert not os.path.exists(tmp_path / "rayvolume_bake")
     assert not glob.glob(str(tmp_path / "**" / "*.exr"), recursive=True)
     bpy.ops.rayvolume.remove()
+
+
+def test_write_exr_writes_under_a_temporary_name_both_ways(addon_on, tmp_path, monkeypatch):
+    """With OpenImageIO and without it (the bpy 4.2 wheel), the EXR appears only under its final name."""
+    from addon.blender import bake
+    rgba = np.random.default_rng(1).random((5, 7, 4), dtype=np.float32)
+    for oiio in (True, False):
+        if not oiio:
+            monkeypatch.setattr(bake, "_oiio", lambda: None)
+        path = tmp_path / f"RV_atlas_X_{int(oiio):04d}.exr"
+        bake.write_exr(str(path), rgba)
+        assert os.listdir(tmp_path).count(path.name) == 1
+        assert np.array_equal(S.read_exr(str(path)), rgba[::-1, :, :3])
+    assert sorted(os.listdir(tmp_path)) == ["RV_atlas_X_0000.exr", "RV_atlas_X_0001.exr"]   # no .part left
+    assert not [i for i in bpy.data.images if i.name.startswith("RV_bake_scratch")]
