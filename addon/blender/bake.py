@@ -125,15 +125,31 @@ def _read_constants(grp):
 
 def _keyframe_constants(grp, values, f):
     for node_name, side, i, v in values:
-        n = grp.nodes.get(node_name)
-        if n is None:
-            raise BakeError(f"frame {f}: node '{node_name}' of {grp.name} is gone: Set Up changed since the bake "
-                            "was written; bake again")
-        sock = getattr(n, side)[i]
+        sock = getattr(grp.nodes[node_name], side)[i]
         sock.default_value = v
         sock.keyframe_insert("default_value", frame=f)
     if grp.animation_data and grp.animation_data.action:
         names.tag(grp.animation_data.action)
+
+
+def _fcurves(idb):
+    ad = idb.animation_data
+    act = ad.action if ad is not None else None
+    if act is None:
+        return []
+    if getattr(ad, "action_slot", None) is not None:     # Blender 4.4+: slotted actions
+        from bpy_extras import anim_utils
+        bag = anim_utils.action_get_channelbag_for_slot(act, ad.action_slot)
+        return list(bag.fcurves) if bag is not None else []
+    return list(act.fcurves)
+
+
+def _hold_keys(grp):
+    """Constant keys: a sub-frame (motion blur) shows the frame's image, so it needs that frame's
+    constants, not a blend with the next frame's (a grid size between two sizes reads garbage)."""
+    for fc in _fcurves(grp):
+        for kp in fc.keyframe_points:
+            kp.interpolation = "CONSTANT"
 
 
 def _image_file(kind, src, f):
@@ -360,17 +376,26 @@ def switch(context, start, end, folder):
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
         raise BakeError(f"incomplete bake in {folder}: {problems[0]}{more}")
-    unbake(scene)
-    enabled = scene.rayvolume.enabled
-    for f in range(start, end + 1):
-        rec, _ = _load_record(folder, f)
+    records = {f: _load_record(folder, f)[0] for f in range(start, end + 1)}
+    for f, rec in records.items():      # all checked before anything changes
         for entry in rec["volumes"].values():
             for grp_name, values in entry["constants"].items():
                 grp = bpy.data.node_groups.get(grp_name)
-                if grp is None or not names.tagged(grp):
-                    raise BakeError(f"frame {f}: node group {grp_name} is gone: Set Up changed since the bake was "
-                                    "written; bake again")
+                gone = [v[0] for v in values if grp is not None and grp.nodes.get(v[0]) is None]
+                if grp is None or not names.tagged(grp) or gone:
+                    raise BakeError(f"frame {f}: {grp_name} is not as it was when the frame was baked (Set Up "
+                                    "changed since): bake again")
+    unbake(scene)
+    enabled = scene.rayvolume.enabled
+    touched = {}
+    for f, rec in records.items():
+        for entry in rec["volumes"].values():
+            for grp_name, values in entry["constants"].items():
+                grp = bpy.data.node_groups[grp_name]
                 _keyframe_constants(grp, values, f)
+                touched[grp.name] = grp
+    for grp in touched.values():
+        _hold_keys(grp)
     for hull in hulls:
         for image_kind, group_kinds in _BAKED:
             _switch_to_sequence(hull[names.SOURCE_KEY], image_kind, group_kinds[0], folder, start, end)

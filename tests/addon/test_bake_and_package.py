@@ -1,5 +1,6 @@
 """Bake to EXR sequences; the extension package builds and validates with Blender's own tool."""
 import glob
+import json
 import os
 import subprocess
 import sys
@@ -212,3 +213,47 @@ def test_write_exr_writes_under_a_temporary_name_both_ways(addon_on, tmp_path, m
         assert np.array_equal(S.read_exr(str(path)), rgba[::-1, :, :3])
     assert sorted(os.listdir(tmp_path)) == ["RV_atlas_X_0000.exr", "RV_atlas_X_0001.exr"]   # no .part left
     assert not [i for i in bpy.data.images if i.name.startswith("RV_bake_scratch")]
+
+
+def test_baked_constants_hold_between_frames(addon_on, tmp_path):
+    """Sub-frames (motion blur) show the frame's image, so its constants must not blend into the next
+    frame's: a grid that grows between frames 1 and 2 has frame 1's size at frame 1.5."""
+    for f, n in ((1, 8), (2, 12)):
+        S.write_vdb(tmp_path / f"fog_{f:04d}.vdb", {"density": S.slab((n, n, n))}, voxel_size=0.1)
+    fog = S.volume_object(str(tmp_path / "fog_0001.vdb"), material=S.fog_material())
+    fog.data.is_sequence = True
+    fog.data.frame_start, fog.data.frame_duration = 1, 2
+    S.camera((3, -3, 2), (0.5, 0.5, 0.5))
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(tmp_path / "bake")) == {"FINISHED"}
+    nx = bpy.data.node_groups["RV_sampler_Fog"].nodes["RV_nx"].outputs[0]
+    seen = []
+    for f, sub in ((1, 0.0), (1, 0.5), (2, 0.0)):
+        scene.frame_set(f, subframe=sub)
+        seen.append(nx.default_value)
+    assert seen[0] == seen[1] < seen[2], seen        # before: 10, 12, 14 (Bezier keys)
+    bpy.ops.rayvolume.remove()
+
+
+def test_switch_refuses_records_that_do_not_match_the_scene_and_changes_nothing(addon_on, tmp_path):
+    scene = _fog_scene(tmp_path)
+    bpy.ops.rayvolume.setup()
+    out = tmp_path / "bake"
+    assert bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(out), step="WRITE") == {"FINISHED"}
+    assert bpy.data.images["RV_atlas_Fog"].source == "GENERATED" and scene.rayvolume.enabled   # WRITE only
+    rec = json.loads((out / "RV_bake_0002.json").read_text())
+    rec["volumes"]["Fog"]["constants"]["RV_sampler_Fog"][0][0] = "RV_no_such_node"
+    (out / "RV_bake_0002.json").write_text(json.dumps(rec))
+    with pytest.raises(RuntimeError) as e:
+        bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(out), step="SWITCH")
+    assert "frame 2: RV_sampler_Fog is not as it was" in str(e.value)
+    grp = bpy.data.node_groups["RV_sampler_Fog"]
+    assert grp.animation_data is None and bpy.data.images["RV_atlas_Fog"].source == "GENERATED"
+    assert scene.rayvolume.enabled
+    os.remove(out / "RV_bake_0002.json")
+    with pytest.raises(RuntimeError) as e:
+        bpy.ops.rayvolume.bake(frame_start=1, frame_end=2, directory=str(out), step="SWITCH")
+    assert "frame 2: not baked" in str(e.value)
+    bpy.ops.rayvolume.remove()
