@@ -23,13 +23,27 @@ FARM = os.path.join(REPO, "tools", "farm.py")
 FRAMES = 6
 
 
+BAT_VENV = os.path.join(REPO, "build", "batvenv")     # build/: ignored, `make clean` removes it
+
+
 def _bat():
-    """blender-asset-tracer's `bat` (pip install blender-asset-tracer zstandard: Blender 5 saves zstd-compressed
-    files): $RV_BAT, PATH, /tmp/batvenv."""
-    for c in (os.environ.get("RV_BAT"), shutil.which("bat"), "/tmp/batvenv/bin/bat"):
-        if c and os.path.isfile(c) and subprocess.run([c, "version"], capture_output=True).returncode == 0:
+    """blender-asset-tracer's `bat` (BAT 1.23, with zstandard: Blender 5 saves zstd-compressed files):
+    $RV_BAT, PATH, or a scratch venv under build/ made here once with pip (it is not a dependency of
+    the add-on, so it stays out of .venv). None when none can be had (no network)."""
+    def works(c):
+        return c and os.path.isfile(c) and subprocess.run([c, "version"], capture_output=True).returncode == 0
+    for c in (os.environ.get("RV_BAT"), shutil.which("bat"), os.path.join(BAT_VENV, "bin", "bat")):
+        if works(c):
             return c
-    return None
+    try:
+        subprocess.run([sys.executable, "-m", "venv", "--clear", BAT_VENV], check=True, capture_output=True,
+                       timeout=300)
+        subprocess.run([os.path.join(BAT_VENV, "bin", "python"), "-m", "pip", "install", "-q",
+                        "blender-asset-tracer==1.23", "zstandard"], check=True, capture_output=True, timeout=600)
+    except (subprocess.SubprocessError, OSError):
+        return None
+    c = os.path.join(BAT_VENV, "bin", "bat")
+    return c if works(c) else None
 
 
 def farm(*args, blend=None, cwd=None):
@@ -142,7 +156,7 @@ def test_three_chunks_equal_one_bake_and_check_finds_gaps(addon_on, tmp_path):
             assert str(tmp_path) not in v, (idb.name, k, v)     # no dependency hidden in a property
     bat = _bat()
     if bat is None:
-        pytest.skip("blender-asset-tracer not installed (pip install blender-asset-tracer): bat list not run")
+        pytest.skip("blender-asset-tracer could not be installed (pip install blender-asset-tracer zstandard)")
     r = subprocess.run([bat, "list", str(blend)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     listed = {os.path.basename(line.strip()) for line in r.stdout.splitlines() if line.strip()}
@@ -181,7 +195,7 @@ def test_bat_packed_copy_renders_on_two_workers_as_the_original(addon_on, tmp_pa
     worker processes over disjoint frames without the add-on, equals one process rendering the original."""
     bat = _bat()
     if bat is None:
-        pytest.skip("blender-asset-tracer not installed (pip install blender-asset-tracer zstandard)")
+        pytest.skip("blender-asset-tracer could not be installed (pip install blender-asset-tracer zstandard)")
     blend = make_project(tmp_path / "proj", render_size=(80, 45))
     assert farm("bake", 1, FRAMES, blend=blend).returncode == 0
     r = farm("switch", 1, FRAMES, blend=blend)
