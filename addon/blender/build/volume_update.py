@@ -56,6 +56,10 @@ def grid_data_key(obj, depsgraph):
         # Procedural: anything in the depsgraph may change it; key on the frame and modifiers.
         return ("procedural", depsgraph.scene.frame_current,
                 tuple((m.name, m.type) for m in obj.modifiers))
+    if obj.data.is_sequence and not grids.frame_filepath:
+        # This frame's file is missing (Blender then names no file): a key of its own, so that the
+        # read reports it instead of the last frame's build standing in for it.
+        return ("missing", depsgraph.scene.frame_current, obj.data.filepath)
     path = grids.frame_filepath or obj.data.filepath
     path = bpy.path.abspath(path, library=obj.data.library)
     try:
@@ -293,6 +297,8 @@ def finish(scene, obj, hull, image, sampler, color, trans, shape, a2o, key, deps
         node_groups.set_constants(sampler, composite, layout, np.linalg.inv(a2o))
         if depsgraph is not None:
             mesh_index.update(scene, depsgraph, obj, composite, a2o)
+    else:   # no mesh uses the composite, so a saved and reopened file has none: the hull still needs these
+        node_groups.set_sampler_constants(sampler, layout)
     corners = camera_math.hull_corners(shape, a2o)
     if hull is not None:
         _update_hull(hull, corners, camera_math.hull_corners(shape, np.eye(4)))
