@@ -141,10 +141,10 @@ def test_setup_and_bake_again_after_a_bake(addon_on, tmp_path):
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     img = bpy.data.images["RV_atlas_Fog"]
     assert img.source == "GENERATED" and scene.rayvolume.enabled
-    from addon.blender.build import volume_update
-    n = volume_update.build_count
+    from addon.blender import state
+    n = state.of_scene(bpy.context.scene).build_count
     scene.frame_set(2)
-    assert volume_update.build_count == n + 1
+    assert state.of_scene(bpy.context.scene).build_count == n + 1
     px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
     img.pixels.foreach_get(px)
     assert np.allclose(first[::-1].reshape(-1, 3), px.reshape(-1, 4)[:, :3], atol=1e-6)
@@ -158,11 +158,11 @@ def test_remove_after_a_bake_restores_per_frame_updates(addon_on, tmp_path):
     assert not scene.rayvolume.enabled      # baked: the handlers keep off the sequence
     bpy.ops.rayvolume.remove()
     assert scene.rayvolume.enabled
-    from addon.blender.build import volume_update
+    from addon.blender import state
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
-    n = volume_update.build_count
+    n = state.of_scene(bpy.context.scene).build_count
     scene.frame_set(2)
-    assert volume_update.build_count == n + 1
+    assert state.of_scene(bpy.context.scene).build_count == n + 1
     bpy.ops.rayvolume.remove()
 
 
