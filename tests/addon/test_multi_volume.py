@@ -234,7 +234,7 @@ def test_slices_follow_the_camera_switch_methods_and_remove(addon_on, tmp_path):
     handlers.on_render_pre(scene)
     assert not sl.hide_render
     from addon.blender import bake
-    with pytest.raises(RuntimeError, match="CloudB: drawn as translucent slices.*cannot be baked"):
+    with pytest.raises(bake.BakeError, match="CloudB: drawn as translucent slices.*cannot be baked"):
         bake.bake(bpy.context, 1, 1, str(tmp_path / "bake"))        # the operator switches to joint first
     # Set Up again with the other methods: no slices left over, the card follows the composite.
     scene.rayvolume.overlap_method = "SEPARATE"
