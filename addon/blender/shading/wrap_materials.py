@@ -127,7 +127,12 @@ def _chain_another(material, composite):
     grp = _composite_node(tree, composite, f"{COMPOSITE_NODE} {len(chain) + 1}",
                           (last.location.x, last.location.y - 200 * len(chain)))
     tp_in = chain[0].inputs["Surface Transmittance"]
-    _feed_transmittance(tree, grp, tp_in.links[0].from_socket if tp_in.links else tp_in.default_value)
+    if tp_in.links:
+        tp = tp_in.links[0].from_socket
+    else:       # the surface's constant transmittance, as recorded when it was wrapped
+        tp = json.loads(material[names.WRAP_KEY]).get("transmittance")
+        tp = tp_in.default_value if tp is None else tp      # (wrapped by an older version)
+    _feed_transmittance(tree, grp, tp)
     targets = [link.to_socket for link in last.outputs["Shader"].links]
     tree.links.new(last.outputs["Shader"], grp.inputs["Shader"])
     for t in targets:
@@ -226,6 +231,10 @@ def wrap_surface(material, composite):
     surf = out.inputs["Surface"].links[0].from_socket
     tp = surface_alpha.transmittance(tree, out)   # nodes it adds are tagged: unwrap removes them
     _record(material, out)
+    if not hasattr(tp, "links"):
+        rec = json.loads(material[names.WRAP_KEY])
+        rec["transmittance"] = float(tp)
+        material[names.WRAP_KEY] = json.dumps(rec)
     if out.target == "ALL":
         out.target = "CYCLES"
     else:
