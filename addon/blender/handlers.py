@@ -22,6 +22,9 @@ def update_scene(scene, depsgraph):
         if depsgraph is None:
             depsgraph = bpy.context.evaluated_depsgraph_get()
         return scene_setup.refresh(scene, depsgraph)
+    except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
+        scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e)]
+        return 0
     finally:
         _busy = False
 
@@ -39,7 +42,10 @@ def on_render_pre(scene, depsgraph=None):
     if s is not None and s.is_setup:
         # Cycles renders the volumes themselves: the slices (dozens of transparent layers, past
         # Cycles' transparent bounce limit) are for Eevee only.
-        volume_slices.show_for_engine(scene)
+        try:
+            volume_slices.show_for_engine(scene)
+        except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
+            scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e)]
     if not _active(scene):
         return
     update_scene(scene, depsgraph)

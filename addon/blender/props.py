@@ -55,6 +55,11 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
                                  description="Translucent Slices: view-depth spacing of the slices, in the "
                                              "volume's smallest voxel size")
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
+    # 0: automatic, sized from the machine the file is opened on (logic/memory.py, docs/memory.md).
+    memory_budget: IntProperty(name="Memory Budget (MiB)", min=0, default=0, subtype="NONE",
+                               description="Largest estimated memory one volume's grid, ray-volume and atlas may "
+                                           "take; a volume over it is refused with a report before anything "
+                                           "is allocated. 0: a quarter of this machine's physical memory")
     cache_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//rayvolume_bake/")
     # Last build, shown in the panel (seconds).
     time_read: FloatProperty(name="Reading", default=0.0, options={"SKIP_SAVE"})
@@ -95,3 +100,9 @@ def effective_scale(scene, obj):
     """Resolution scale for one volume (its override, else the scene's)."""
     o = obj.rayvolume
     return round(float((o if o.use_override else scene.rayvolume).resolution_scale), 4)
+
+
+def memory_budget(scene):
+    """The scene's memory budget in bytes (logic/memory.py: 0 is automatic)."""
+    from ..logic import memory
+    return memory.budget_bytes(scene.rayvolume.memory_budget)

@@ -1,4 +1,6 @@
 """Set up, refresh and remove the ray-volume of every visible Volume object of a scene."""
+import traceback
+
 import bpy
 import numpy as np
 from mathutils import Vector
@@ -110,11 +112,50 @@ def _record_stats(scene, stats):
     s.voxels_total = sum(x["total"] for x in stats)
 
 
+def failure(name, e):
+    """The report for an exception out of one volume's build: ours name the object already; any
+    other is a defect, named with its type, its traceback on the console."""
+    if isinstance(e, volume_update.VolumeError):
+        return str(e)
+    traceback.print_exception(e)
+    return f"{name}: could not be built ({type(e).__name__}: {e}); it is left to Eevee's own volumetrics"
+
+
+def _abandon(scene, depsgraph, group, hidden):
+    """A group failed during Set Up: nothing of it is left half-made. Its composite comes off the
+    meshes, its datablocks go, and its volumes' materials are shown to Eevee again (Eevee's own
+    volumetrics draw them) unless another volume still renders with the same material."""
+    composite = bpy.data.node_groups.get(names.per_volume("composite", group[0].name))
+    if composite is not None:
+        for mat in bpy.data.materials:
+            wrap_materials.detach(mat, composite)
+    for member in group:
+        _remove_volume(member.name)
+        _remove_slices(member.name)
+    others = {volume_update.volume_material(o, depsgraph) for o in candidate_volumes(scene) if o not in group}
+    for member in group:
+        mat = volume_update.volume_material(member, depsgraph)
+        if mat is not None and mat not in others and wrap_materials.is_wrapped(mat) \
+                and not wrap_materials.composite_nodes(mat):
+            wrap_materials.unwrap(mat)
+    for mat in hidden:
+        if mat not in others and wrap_materials.is_wrapped(mat):
+            wrap_materials.unwrap(mat)
+
+
+def _drop_empty_collection():
+    coll = bpy.data.collections.get(names.COLLECTION)
+    if coll is not None and names.tagged(coll) and not coll.objects and not coll.children:
+        bpy.data.collections.remove(coll)
+
+
 def setup(scene, depsgraph):
-    """-> list of (level, message). Idempotent: a second run changes nothing more."""
+    """-> list of (level, message). Idempotent: a second run changes nothing more. A volume that
+    fails is reported naming it and leaves nothing behind; the others are still set up."""
     reports = []
-    if volume_update.active_camera(scene) is None:
-        return [("ERROR", f"scene '{scene.name}' has no camera: nothing set up")]
+    why = volume_update.camera_problem(scene)
+    if why:
+        return [("ERROR", f"{why}: nothing set up")]
     volumes = candidate_volumes(scene)
     if not volumes:
         return [("WARNING", "no visible Volume object in the scene")]
@@ -127,6 +168,7 @@ def setup(scene, depsgraph):
     for group in plan:
         obj = group[0]
         guests = group[1:] if slices else []
+        hidden = []
         try:
             image = _image(obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
@@ -144,25 +186,27 @@ def setup(scene, depsgraph):
             for g in guests:
                 volume_slices.setup(scene, obj, g, sampler, _collection(scene))
                 guest_stats.append(volume_slices.update(scene, depsgraph, obj, g, force=True))
-        except volume_update.VolumeError as e:
-            reports.append(("ERROR", str(e)))
-            _remove_volume(obj.name)
-            for g in guests:
-                _remove_volume(g.name)
+            for member in group:
+                mat = volume_update.volume_material(member, depsgraph)
+                if wrap_materials.hide_from_eevee(mat) is not None:
+                    hidden.append(mat)
+            _wrap_meshes(scene, obj, composite, st["corners"], reports)
+            mesh_index.update(scene, depsgraph, obj, composite)
+            shadows.setup(scene, obj, composite, st["corners"], hull, reports)
+        except Exception as e:  # noqa: BLE001 (one volume's problem: report it, carry on)
+            reports.append(("ERROR", failure(obj.name, e)))
+            _abandon(scene, depsgraph, group, hidden)
             continue
         stats.append(st)
         stats.extend(x for x in guest_stats if x is not None)
         reports.extend(("WARNING", w) for w in st["warnings"])
         for x in guest_stats:
             reports.extend(("WARNING", w) for w in (x or {}).get("warnings", []))
-        for member in group:
-            wrap_materials.hide_from_eevee(volume_update.volume_material(member, depsgraph))
-        _wrap_meshes(scene, obj, composite, st["corners"], reports)
-        mesh_index.update(scene, depsgraph, obj, composite)
-        shadows.setup(scene, obj, composite, st["corners"], hull, reports)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
+    elif not hulls(scene):
+        _drop_empty_collection()
     return reports
 
 
@@ -216,47 +260,69 @@ def hulls(scene):
     return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
 
 
+def _note_errors(errors):
+    """Handler errors: shown in the panel (last_errors); printed once, not again every frame."""
+    if errors != last_errors:
+        for e in errors:
+            if e not in last_errors:
+                print("rayvolume:", e)
+    last_errors[:] = errors
+
+
 def refresh(scene, depsgraph, force=False):
-    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt."""
+    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt. Never raises for
+    one volume's problem: it is reported (last_errors) and the other volumes carry on."""
     stats = []
     errors = []
-    for hull in hulls(scene):
-        obj = scene.objects.get(hull[names.SOURCE_KEY])
-        image = bpy.data.images.get(names.per_volume("atlas", hull[names.SOURCE_KEY]))
-        sampler = bpy.data.node_groups.get(names.per_volume("sampler", hull[names.SOURCE_KEY]))
-        if obj is None or image is None or sampler is None:
-            continue
-        members = joint_volumes.members_of(scene, hull)
-        if members == []:       # a member of the joint group is gone: Set Up again regroups
-            continue
+    found = hulls(scene)
+    why = volume_update.camera_problem(scene) if found else None
+    if why:        # one report for the scene, not one per volume
+        _note_errors([why])
+        return 0
+    for hull in found:
+        src = hull[names.SOURCE_KEY]
         try:
-            if members:
-                st = joint_volumes.update(scene, depsgraph, members, hull, image, sampler, force=force)
-            else:
-                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
-        except volume_update.VolumeError as e:
-            errors.append(str(e))
+            st, more = _refresh_one(scene, depsgraph, hull, force)
+        except Exception as e:  # noqa: BLE001
+            errors.append(failure(src, e))
             continue
-        if st is not None:
-            stats.append(st)
-        for g in volume_slices.guests_of(scene, hull):     # after the host: they read its last build
-            try:
-                gst = volume_slices.update(scene, depsgraph, obj, g, force=force)
-            except volume_update.VolumeError as e:
-                errors.append(str(e))
-                continue
-            if gst is not None:
-                stats.append(gst)
-        # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
-        mesh_index.update(scene, depsgraph, obj,
-                          bpy.data.node_groups.get(names.per_volume("composite", hull[names.SOURCE_KEY])))
-    if errors:
-        last_errors[:] = errors
-        for e in errors:
-            print("rayvolume:", e)
+        stats.extend(x for x in [st] if x is not None)
+        for x in more:
+            if isinstance(x, Exception):
+                errors.append(failure(src, x))
+            elif x is not None:
+                stats.append(x)
+    if errors or stats:
+        _note_errors(errors)
     if stats:
         _record_stats(scene, stats)
     return len(stats)
+
+
+def _refresh_one(scene, depsgraph, hull, force):
+    """-> (the volume's or group's stats or None, [each guest's stats, None or exception])."""
+    src = hull[names.SOURCE_KEY]
+    obj = scene.objects.get(src)
+    image = bpy.data.images.get(names.per_volume("atlas", src))
+    sampler = bpy.data.node_groups.get(names.per_volume("sampler", src))
+    if obj is None or image is None or sampler is None:
+        return None, []
+    members = joint_volumes.members_of(scene, hull)
+    if members == []:       # a member of the joint group is gone: Set Up again regroups
+        return None, []
+    if members:
+        st = joint_volumes.update(scene, depsgraph, members, hull, image, sampler, force=force)
+    else:
+        st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
+    more = []
+    for g in volume_slices.guests_of(scene, hull):     # after the host: they read its last build
+        try:
+            more.append(volume_slices.update(scene, depsgraph, obj, g, force=force))
+        except Exception as e:  # noqa: BLE001
+            more.append(e)
+    # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
+    mesh_index.update(scene, depsgraph, obj, bpy.data.node_groups.get(names.per_volume("composite", src)))
+    return st, more
 
 
 def remove(scene):

@@ -55,11 +55,20 @@ def required_grids(desc):
             names.update(_VOLUME_INFO.values())
         elif t == "ShaderNodeVolumePrincipled":
             for ident in _ATTRIBUTE_SOCKETS[t]:
+                if ident == "Temperature Attribute" and not _blackbody_used(node):
+                    continue    # read only where blackbody emission depends on it
                 inp = node["inputs"].get(ident, {})
                 if "link" not in inp and inp.get("value"):
                     names.add(inp["value"])
     names.discard("")
     return names
+
+
+def _blackbody_used(node):
+    """Whether a Principled Volume's output depends on its temperature (blackbody intensity linked
+    or above the 1e-3 that _principled evaluates from)."""
+    inp = node["inputs"].get("Blackbody Intensity", {"value": 0.0})
+    return "link" in inp or float(inp.get("value") or 0.0) > 1e-3
 
 
 def _to_float(kind, v):
@@ -138,6 +147,7 @@ class _Evaluator:
         self.phases = []            # (anisotropy, weight) of each scattering closure
         self.owned = []             # (..., 3) arrays made here, seen by nobody outside
         self.scatter_seen = False
+        self.unsupported = []       # names of the nodes reached that evaluate to nothing here
 
     def warn(self, text):
         if text not in self.warnings:
@@ -310,6 +320,8 @@ class _Evaluator:
             mix = lambda x, y: x * (1 - f) + y * f  # noqa: E731
             return "shader", tuple(self.lazy(mix, x, y) for x, y in zip(a, b))
         self.warn(f"node '{name}' ({t}) is not supported by the ray-volume; it is read as 0")
+        if name not in self.unsupported:
+            self.unsupported.append(name)
         return ("shader", self.shader()[1]) if out in ("Volume", "BSDF", "Emission", "Shader") \
             else ("float", 0.0)
 
@@ -447,4 +459,7 @@ def evaluate_media(desc, grids, shape, rgb=False, density_scale=1.0):
             "emission": np.ascontiguousarray(emi, dtype=np.float32),
             "scattering": sca, "anisotropy": float(g), "coloured": coloured,
             "scattering_max": sca_max,      # None: not known without a pass (lights_update makes it)
-            "scatter_seen": ev.scatter_seen, "warnings": ev.warnings}
+            "scatter_seen": ev.scatter_seen, "warnings": ev.warnings,
+            # Reached nodes that were read as 0 (textures, node groups...): the volume is then
+            # left to Eevee's own volumetrics (blender/build/volume_update.py).
+            "unsupported": list(ev.unsupported)}

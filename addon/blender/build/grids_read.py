@@ -11,7 +11,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from ...logic import camera_math, vdb_io
+from ...logic import camera_math, memory, vdb_io
 
 
 class GridReadError(Exception):
@@ -112,13 +112,31 @@ def source_of(obj, depsgraph):
     return path, True, vol
 
 
-def read(obj, depsgraph, names):
+# Non-finite voxels (docs/memory.md, "Non-finite voxels"): NaN and -inf are read as 0, +inf as
+# this value, which makes any voxel opaque (an optical depth of 10^4 over a 0.01 voxel); the report
+# counts them. The core refuses non-finite media, which would refuse the whole volume.
+INF_VALUE = 1.0e6
+
+
+def _finite(arr, obj, name, warnings):
+    bad = ~np.isfinite(arr)
+    n = int(np.count_nonzero(bad))
+    if n:
+        pos = np.isposinf(arr)
+        arr[bad] = 0.0
+        arr[pos] = INF_VALUE
+        warnings.append(f"{obj.name}: {n} voxels of grid '{name}' are not finite (NaN or infinite); "
+                        f"NaN and -inf read as 0, +inf as {INF_VALUE:g}")
+
+
+def read(obj, depsgraph, names, budget=None):
     """-> dict with 'grids' {name: float32 array}, 'origin' (grid index of array index 0),
     'shape', 'matrix_object' (grid index -> object space of the first grid, as this Blender renders
     it: see RENDER_INDEX_OFFSET), 'warnings', 'path'.
 
     Arrays cover the union of the active voxel boxes of the read grids plus one voxel of
     background (0) on every side, so the trilinear medium's fall-off to zero is inside them.
+    budget: bytes (logic/memory.py); a box over it raises GridReadError before any array is made.
     """
     ov = _openvdb()
     path, temporary, vol = source_of(obj, depsgraph)
@@ -147,6 +165,11 @@ def read(obj, depsgraph, names):
         lo = np.min([b[0] for b in boxes], axis=0) - 1
         hi = np.max([b[1] for b in boxes], axis=0) + 1
         shape = tuple(int(x) for x in hi - lo + 1)
+        if budget is not None:
+            channels = sum(c or 1 for _, c, _ in vdb.values())
+            why = memory.check_read(shape, channels, budget)
+            if why:
+                raise GridReadError(f"{obj.name}: {why}")
         arrays = {}
         for n, (_, channels, fill) in vdb.items():
             # fill() writes every voxel of the box, background included (openvdb's copyToArray
@@ -155,6 +178,7 @@ def read(obj, depsgraph, names):
                 else np.zeros(shape, dtype=np.float32)
             if channels:
                 fill(arr, lo)
+                _finite(arr, obj, n, warnings)
             else:
                 warnings.append(f"{obj.name}: grid '{n}' is of a type that is not supported, read as 0")
             arrays[n] = arr

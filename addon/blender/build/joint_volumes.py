@@ -43,9 +43,10 @@ def plan(scene, depsgraph, volumes):
     boxes, ok, alone = [], [], []
     for v in volumes:
         try:
+            volume_update.check_transform(v, depsgraph)
             _, desc, _, data_key = _member_inputs(scene, depsgraph, v, camera)
             _, _, shape, a2w, _, _ = _medium(depsgraph, v, desc, data_key)
-        except volume_update.VolumeError:
+        except Exception:   # noqa: BLE001 (reported by the single-volume path, which runs it again)
             alone.append([v])
             continue
         boxes.append((shape, a2w))
@@ -77,8 +78,11 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
     """Rebuild a group's joint ray-volume if any member's inputs changed. -> stats or None."""
     anchor = members[0]
     camera = volume_update.active_camera(scene)
-    if camera is None:
-        raise volume_update.VolumeError(f"{anchor.name}: the scene has no camera")
+    why = volume_update.camera_problem(scene)
+    if why:
+        raise volume_update.VolumeError(f"{anchor.name}: {why}")
+    for o in members:
+        volume_update.check_transform(o, depsgraph)
     inputs = [_member_inputs(scene, depsgraph, o, camera) for o in members]
     key = ("joint",) + tuple(k for k, _, _, _ in inputs)
     if not force and volume_update._last_key.get(anchor.name) == key:
@@ -98,6 +102,7 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
         jf, ext_j, emi_j = cached[1:]
     else:
         jf = joint_grid.frame([(s, m) for _, _, s, m in media])
+        volume_update.check_budget(scene, anchor, jf.shape)
         ext_j, emi_j = joint_grid.combine(jf, [(e, s, m) for e, s, _, m in media])
         _joint_cache[anchor.name] = (media_key, jf, ext_j, emi_j)
     t_resample = time.perf_counter() - t1

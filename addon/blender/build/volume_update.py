@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ...logic import atlas, camera_math, core_call, frustum, material_eval, resample
+from ...logic import atlas, camera_math, core_call, frustum, material_eval, memory, resample
 from . import grids_read, lights_update, shadows
 from .. import names, props
 from ..shading import material_read, mesh_index, node_groups
@@ -110,16 +110,53 @@ def _read_and_evaluate(obj, depsgraph, desc, data_key, rgb=False):
         data = cached[1]        # only the object's scale changed: the grids as read still hold
     else:
         try:
-            data = grids_read.read(obj, depsgraph, needed)
+            data = grids_read.read(obj, depsgraph, needed, budget=props.memory_budget(depsgraph.scene))
         except grids_read.GridReadError as e:
             raise VolumeError(str(e)) from None
     media = material_eval.evaluate_media(desc, data["grids"], data["shape"], rgb=rgb, density_scale=density)
+    if media["unsupported"]:
+        raise VolumeError(unsupported_message(obj, media["unsupported"]))
     lights_update.remember_media(obj.name, (data_key, desc_key, density), media)   # evaluated once for both
     ext, emi, coloured, warn = media["extinction"], media["emission"], media["coloured"], media["warnings"]
     warn = warn + ([material_eval.SCATTER_NOTE] if media["scatter_seen"] else [])
     warn = [f"{obj.name}: {w}" for w in warn] + data["warnings"]
     _grid_cache[obj.name] = ((data_key, desc_key, density, rgb, coloured), data, ext, emi, warn)
     return (data, ext, emi, warn), time.perf_counter() - t0
+
+
+def unsupported_message(obj, nodes):
+    return (f"{obj.name}: its material's volume depends on {', '.join(nodes)}, which the ray-volume cannot "
+            "evaluate; this volume is left to Eevee's own volumetrics")
+
+
+def check_budget(scene, obj, shape, rgb=False, scale=1.0):
+    """Refuse a build of `shape` voxels over the memory budget (logic/memory.py) before it is made."""
+    try:
+        layout = atlas.layout_for(shape)
+    except ValueError as e:
+        raise VolumeError(f"{obj.name}: {e}; lower its Resolution Scale") from None
+    why = memory.check_build(shape, layout.width * layout.height, props.memory_budget(scene), rgb=rgb,
+                             scale=scale)
+    if why:
+        raise VolumeError(f"{obj.name}: {why}")
+
+
+def check_transform(obj, depsgraph):
+    """A volume scaled to 0 along some axis has no inverse transform and no medium to build."""
+    m = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world)[:3, :3]
+    if not np.all(np.isfinite(m)) or abs(float(np.linalg.det(m))) <= 1e-12 * max(float(np.abs(m).max()), 1e-30) ** 3:
+        raise VolumeError(f"{obj.name}: its object is scaled to 0 (scale {tuple(round(x, 6) for x in obj.scale)}) "
+                          "or its transform is otherwise singular: nothing to build")
+
+
+def camera_problem(scene):
+    """-> None, or why the scene's camera cannot be used (Blender allows any object as scene.camera)."""
+    cam = active_camera(scene)
+    if cam is None:
+        return f"scene '{scene.name}' has no camera"
+    if cam.type != "CAMERA":
+        return f"the scene camera '{cam.name}' is not a camera (a {cam.type.lower()} object): nothing is built"
+    return None
 
 
 def _scaled(obj, shape, ext, emi, scale):
@@ -245,8 +282,10 @@ def is_coloured(scene, depsgraph, obj):
 def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     """Rebuild one volume if its inputs changed. -> dict of stats, or None when unchanged."""
     camera = active_camera(scene)
-    if camera is None:
-        raise VolumeError(f"{obj.name}: the scene has no camera")
+    why = camera_problem(scene)
+    if why:
+        raise VolumeError(f"{obj.name}: {why}")
+    check_transform(obj, depsgraph)
     desc, warn0 = material_description(obj, depsgraph)
     data_key = _data_key(obj, depsgraph)
     key = inputs_key(scene, depsgraph, obj, camera, desc, data_key) + lights_update.key(scene, depsgraph, obj, desc)
@@ -271,7 +310,10 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     shadows.write(obj, obj.evaluated_get(depsgraph).matrix_world, a2w_full)
     if lit:     # scattering is lit now, no longer "approximated as absorption"
         warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
-    shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, props.effective_scale(scene, obj))
+    scale = props.effective_scale(scene, obj)
+    check_budget(scene, obj, resample.new_shape(tuple(data["shape"]), scale), rgb=image_rgb is not None,
+                 scale=scale)
+    shape, ext, emi, new_to_old = _scaled(obj, data["shape"], ext, emi, scale)
     t_read += time.perf_counter() - t0
     t0 = time.perf_counter()
     a2o = a2o_full @ new_to_old

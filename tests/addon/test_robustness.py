@@ -1,0 +1,236 @@
+"""Bad inputs a user can make (issue 18): nothing escapes an operator or a handler, each problem is
+reported naming the object, nothing half-made is left, and the other volumes carry on.
+
+Cases: the scene camera set to a mesh, a volume scaled to 0, infinite and NaN voxels, grids far
+too large for the memory budget (a sparse VDB with two voxels far apart, Mesh to Volume of two
+cubes far apart), a density driven by a texture or a node group.
+"""
+import resource
+
+import bpy
+import numpy as np
+
+import scenes as S
+from addon.blender import handlers, names, scene_setup
+from addon.blender.build import volume_update
+
+
+def _setup():
+    return scene_setup.setup(bpy.context.scene, bpy.context.evaluated_depsgraph_get())
+
+
+def _errors(reports):
+    return [m for level, m in reports if level in ("ERROR", "WARNING")]
+
+
+def _tagged():
+    return {(coll, d.name) for coll in ("objects", "meshes", "materials", "node_groups", "images", "collections")
+            for d in getattr(bpy.data, coll) if names.tagged(d)}
+
+
+def _parts_of(name):
+    return {(c, n) for c, n in _tagged() if n.endswith("_" + name)}
+
+
+def _good(tmp_path, name="Good", location=(0, 0, 0), mat=None):
+    path = S.write_vdb(tmp_path / f"{name}.vdb", {"density": S.ball(12, radius=0.45, soft=0.3)}, voxel_size=0.1)
+    return S.volume_object(path, name=name, location=location,
+                           material=mat or S.fog_material(f"{name}Mat", density=2.0))
+
+
+def test_camera_set_to_a_mesh_is_reported_in_the_handler(addon_on, tmp_path):
+    _good(tmp_path)
+    S.camera((3.0, -3.0, 2.0), (0.6, 0.6, 0.6))
+    _setup()
+    assert scene_setup.hulls(bpy.context.scene)
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_cube_add(size=0.2, location=(5, 5, 5))
+    scene.camera = bpy.context.object          # Blender allows any object as the scene camera
+    before = volume_update.build_count
+    for f in (2, 3):
+        scene.frame_current = f
+        handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())   # must not raise
+    assert volume_update.build_count == before
+    errs = [e for e in scene_setup.last_errors if "Cube" in e and "camera" in e]
+    assert len(errs) == 1, scene_setup.last_errors
+    # Set Up refuses too, with the same reason, and changes nothing.
+    reports = _setup()
+    assert any("Cube" in m and "not a camera" in m for m in _errors(reports)), reports
+
+
+def test_volume_scaled_to_zero(addon_on, tmp_path):
+    good = _good(tmp_path)
+    flat = _good(tmp_path, "Flat", location=(3, 0, 0))
+    flat.scale = (0.0, 0.0, 0.0)
+    S.camera((3.0, -6.0, 2.0), (1.5, 0.6, 0.6))
+    reports = _setup()                                # no LinAlgError
+    assert any("Flat" in m and "scale" in m for m in _errors(reports)), reports
+    assert not _parts_of("Flat"), _parts_of("Flat")   # nothing half-made for it
+    assert _parts_of(good.name)
+    assert bpy.context.scene.rayvolume.is_setup
+    # Scaled to 0 after Set Up: the handler reports it and carries on.
+    flat.scale = (1, 1, 1)
+    assert not _errors(_setup())
+    assert _parts_of("Flat")
+    flat.scale = (0.0, 1.0, 1.0)
+    scene = bpy.context.scene
+    scene_setup.last_errors.clear()
+    scene.frame_current = 2
+    handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())
+    assert any("Flat" in e and "scale" in e for e in scene_setup.last_errors), scene_setup.last_errors
+
+
+def test_infinite_and_nan_voxels(addon_on, tmp_path):
+    good = _good(tmp_path)
+    d = S.ball(12, radius=0.45, soft=0.3)
+    d[6, 6, 6] = np.inf
+    d[5, 6, 6] = np.nan
+    path = S.write_vdb(tmp_path / "hot.vdb", {"density": d}, voxel_size=0.1)
+    S.volume_object(path, name="Hot", location=(3, 0, 0), material=S.fog_material("HotMat", density=2.0))
+    S.camera((3.0, -6.0, 2.0), (1.5, 0.6, 0.6))
+    reports = _setup()
+    scene = bpy.context.scene
+    # Clamped, not refused: both volumes set up, the bad voxels named in a warning.
+    assert scene.rayvolume.is_setup
+    assert _parts_of("Hot") and _parts_of(good.name)
+    assert any("Hot" in m and "not finite" in m for m in _errors(reports)), reports
+    img = bpy.data.images[names.per_volume("atlas", "Hot")]
+    px = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(px)
+    assert np.isfinite(px).all()
+    assert px.reshape(-1, 4)[:, 3].min() < 0.01       # the infinite voxel is opaque
+
+
+def test_nothing_set_up_leaves_no_collection(addon_on, tmp_path):
+    flat = _good(tmp_path, "Flat")
+    flat.scale = (0.0, 0.0, 0.0)
+    S.camera((3.0, -6.0, 2.0), (0.0, 0.0, 0.0))
+    reports = _setup()
+    assert not bpy.context.scene.rayvolume.is_setup
+    assert any("Flat" in m for m in _errors(reports))
+    assert not _tagged(), _tagged()
+
+
+def _rss_mib():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def test_sparse_vdb_with_two_voxels_far_apart_is_refused_before_allocating(addon_on, tmp_path):
+    """An 11 KB file whose active box is 2001^3 voxels: refused by the memory budget, naming the
+    size and Resolution Scale, and nothing of that size allocated."""
+    ov = S.openvdb()
+    path = str(tmp_path / "sparse.vdb")
+    if ov is None:
+        from addon.logic import vdb_io
+        vdb_io.write(path, [vdb_io.Grid.from_dense("density", np.ones((1, 1, 1), np.float32), voxel_size=0.01),
+                            ])
+        import pytest
+        pytest.skip("needs the openvdb module to write a sparse grid")
+    g = ov.FloatGrid()
+    g.name = "density"
+    g.transform = ov.createLinearTransform(voxelSize=0.01)
+    acc = g.getAccessor()
+    acc.setValueOn((0, 0, 0), 1.0)
+    acc.setValueOn((2000, 2000, 2000), 1.0)
+    ov.write(path, grids=[g])
+    S.volume_object(path, name="Sparse", material=S.fog_material("SparseMat"))
+    _good(tmp_path, location=(-3, 0, 0))
+    S.camera((0.0, -30.0, 10.0), (0.0, 0.0, 0.0))
+    rss0 = _rss_mib()
+    reports = _setup()
+    grown = _rss_mib() - rss0
+    msgs = [m for m in _errors(reports) if "Sparse" in m]
+    assert msgs and "Resolution Scale" in msgs[0] and "2003x2003x2003" in msgs[0], reports
+    assert "memory budget" in msgs[0]
+    assert grown < 500, f"peak memory grew by {grown:.0f} MiB"
+    assert not _parts_of("Sparse")
+    assert bpy.context.scene.rayvolume.is_setup      # the good volume is
+
+
+def test_mesh_to_volume_of_two_cubes_far_apart_is_refused(addon_on, tmp_path):
+    ng = bpy.data.node_groups.new("TwoCubes", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gout = ng.nodes.new("NodeGroupOutput")
+    a, b = ng.nodes.new("GeometryNodeMeshCube"), ng.nodes.new("GeometryNodeMeshCube")
+    tr = ng.nodes.new("GeometryNodeTransform")
+    tr.inputs["Translation"].default_value = (20.0, 0.0, 0.0)
+    ng.links.new(b.outputs[0], tr.inputs[0])
+    join = ng.nodes.new("GeometryNodeJoinGeometry")
+    ng.links.new(a.outputs[0], join.inputs[0])
+    ng.links.new(tr.outputs[0], join.inputs[0])
+    mv = ng.nodes.new("GeometryNodeMeshToVolume")
+    mv.inputs["Resolution Mode"].default_value = "Size"
+    mv.inputs["Voxel Size"].default_value = 0.02
+    ng.links.new(join.outputs[0], mv.inputs["Mesh"])
+    sm = ng.nodes.new("GeometryNodeSetMaterial")
+    sm.inputs["Material"].default_value = S.fog_material("TwoMat")
+    ng.links.new(mv.outputs[0], sm.inputs["Geometry"])
+    ng.links.new(sm.outputs[0], gout.inputs[0])
+    ob = bpy.data.objects.new("Cubes", bpy.data.volumes.new("Cubes"))
+    bpy.context.scene.collection.objects.link(ob)
+    ob.modifiers.new("GN", "NODES").node_group = ng
+    S.camera((10.0, -40.0, 5.0), (10.0, 0.0, 0.0))
+    scene = bpy.context.scene
+    scene.rayvolume.memory_budget = 256          # MiB; the box is about 1050x52x52 voxels
+    reports = _setup()
+    msgs = [m for m in _errors(reports) if "Cubes" in m]
+    assert msgs and "Resolution Scale" in msgs[0] and "memory budget" in msgs[0], reports
+    assert not _tagged()
+    assert not scene.rayvolume.is_setup
+    print("\n[budget]", msgs[0])
+    # At the coarser Resolution Scale the report suggests, it fits and is set up.
+    scene.rayvolume.resolution_scale = float(msgs[0].split("(about ")[1].split(" fits")[0])
+    assert not [m for m in _errors(_setup()) if "memory" in m]
+    assert scene.rayvolume.is_setup and _parts_of("Cubes")
+
+
+def _textured_fog(name, group=False):
+    """Density from a Noise Texture (or a node group passing the grid through)."""
+    m, nt, out = S.new_material(name)
+    pv = nt.nodes.new("ShaderNodeVolumePrincipled")
+    if group:
+        ng = bpy.data.node_groups.new(name + "Group", "ShaderNodeTree")
+        ng.interface.new_socket("Value", in_out="OUTPUT", socket_type="NodeSocketFloat")
+        o = ng.nodes.new("NodeGroupOutput")
+        v = ng.nodes.new("ShaderNodeValue")
+        v.outputs[0].default_value = 2.0
+        ng.links.new(v.outputs[0], o.inputs[0])
+        src = nt.nodes.new("ShaderNodeGroup")
+        src.node_tree = ng
+        nt.links.new(src.outputs[0], pv.inputs["Density"])
+    else:
+        tex = nt.nodes.new("ShaderNodeTexNoise")
+        nt.links.new(tex.outputs["Fac"], pv.inputs["Density"])
+    nt.links.new(pv.outputs[0], out.inputs["Volume"])
+    return m
+
+
+def test_unsupported_density_falls_back_to_eevee_volumetrics(addon_on, tmp_path):
+    good = _good(tmp_path)
+    tex = _good(tmp_path, "Tex", location=(3, 0, 0), mat=_textured_fog("TexMat"))
+    grp = _good(tmp_path, "Grp", location=(-3, 0, 0), mat=_textured_fog("GrpMat", group=True))
+    S.camera((0.0, -8.0, 2.0), (0.0, 0.6, 0.6))
+    reports = _setup()
+    for ob in (tex, grp):
+        msg = [m for m in _errors(reports) if ob.name in m]
+        assert msg and "Eevee's own volumetrics" in msg[0], reports
+        assert not _parts_of(ob.name)
+        # Eevee keeps rendering it: the material's output still targets every engine.
+        out = ob.data.materials[0].node_tree.nodes["Material Output"]
+        assert out.target == "ALL" and not out.mute
+        assert not ob.data.materials[0].get(names.WRAP_KEY)
+    assert _parts_of(good.name)
+
+
+def test_principled_volume_warns_about_temperature_only_when_used(addon_on, tmp_path):
+    m, nt, out = S.new_material("Plain")
+    pv = nt.nodes.new("ShaderNodeVolumePrincipled")
+    nt.links.new(pv.outputs[0], out.inputs["Volume"])
+    ob = _good(tmp_path, mat=m)
+    S.camera((3.0, -3.0, 2.0), (0.6, 0.6, 0.6))
+    reports = _setup()
+    assert not [r for r in reports if "temperature" in r[1]], reports
+    pv.inputs["Blackbody Intensity"].default_value = 1.0
+    reports = _setup()
+    assert [r for r in reports if "temperature" in r[1] and ob.name in r[1]], reports
