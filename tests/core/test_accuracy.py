@@ -111,3 +111,40 @@ def test_no_seams_along_the_planes_through_the_eye(interp, sub):
     ring = (r > 4) & (r < 9)
     assert err[on_plane & ring].mean() <= 2.0 * err[~on_plane & ring].mean()
     assert err[on_plane & ring].max() <= 2.0 * err[~on_plane & ring].max()
+
+
+@pytest.mark.parametrize("matrix", ["identity", "rotated"])
+def test_orthographic_camera_plane_clips_like_the_reference(matrix):
+    """An orthographic camera inside the volume (issue 18): rays start on its plane moved by
+    clip_start and end at clip_end; the medium behind the plane adds nothing."""
+    ext, emi = VOLUMES["smooth"]
+    m = MATRICES[matrix]
+    d = (0.2, -0.1, 1.0)
+    origin = (11.0, 10.0, 6.3)          # the camera, inside the grid
+    kw = dict(direction=d, index_to_world=m, origin=origin, clip_start=1.5, clip_end=11.0)
+    ce, te = rc.build_exact(ext, emi, **kw)
+    c0, t0 = rc.build_exact(ext, emi, direction=d, index_to_world=m)
+    assert rel_rmse(ce, c0) > 0.1      # the plane really changes the result
+    mm = np.eye(3) if m is None else np.asarray(m)
+    f = mm @ np.asarray(d, float)
+    f /= np.linalg.norm(f)
+    idx = np.indices(ext.shape).transpose(1, 2, 3, 0).astype(float)
+    depth = (idx - np.asarray(origin)) @ mm.T @ f
+    behind = depth <= 1.5
+    assert behind.any() and np.all(te[behind] == 1.0) and np.all(ce[behind] == 0.0)
+    for interp, sub in METHODS:
+        c, t = rc.build(ext, emi, interpolation=interp, subgrid=sub, **kw)
+        assert np.all(t[behind] == 1.0) and np.all(c[behind] == 0.0), (interp, sub)
+        assert rel_rmse(c, ce) < 0.05, (interp, sub, rel_rmse(c, ce))
+        assert np.abs(t - te).max() < 0.12, (interp, sub)
+    # A camera plane far behind the grid and no clip_end: the same as no plane at all.
+    far = tuple(np.asarray(origin) - 1e4 * np.asarray(d))
+    c1, t1 = rc.build(ext, emi, direction=d, index_to_world=m, origin=far)
+    c2, t2 = rc.build(ext, emi, direction=d, index_to_world=m)
+    assert np.array_equal(c1, c2) and np.array_equal(t1, t2)
+
+
+def test_orthographic_origin_is_refused_for_perspective():
+    ext, emi = VOLUMES["smooth"]
+    with pytest.raises(ValueError, match="origin"):
+        rc.build(ext, emi, eye=(1.0, 2.0, 3.0), origin=(0.0, 0.0, 0.0))

@@ -70,8 +70,18 @@ def _view(eye, direction):
     return d, True
 
 
+def _plane(origin, direction, matrix):
+    """Orthographic camera plane through ``origin`` (index space) facing ``direction``: the 4
+    coefficients of world depth in front of it, p[:3] . x + p[3] for index point x."""
+    o = _vector(origin, "origin")
+    m = np.asarray(matrix, dtype=np.float64).reshape(3, 3)
+    w = m @ np.asarray(direction, dtype=np.float64)
+    grad = m.T @ (w / np.linalg.norm(w))      # d depth / d index
+    return [float(x) for x in grad] + [float(-grad @ np.asarray(o))]
+
+
 def _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
-         correction, clip_start, clip_end, exact, points=None):
+         correction, clip_start, clip_end, exact, points=None, origin=None):
     extinction = _float32_array(extinction, "extinction", (3, 4))
     emission = _float32_array(emission, "emission", (4,))
     spatial = extinction.shape[:3]
@@ -83,6 +93,9 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
         raise ValueError(f"extinction must have at least one voxel per axis, not shape {spatial}")
     view, ortho = _view(eye, direction)
     matrix = _matrix(index_to_world)
+    if origin is not None and not ortho:
+        raise ValueError("origin is for orthographic views (with direction); a perspective view starts at eye")
+    plane = _plane(origin, view, matrix) if origin is not None else None
     if interpolation not in INTERPOLATIONS:
         raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, not {interpolation!r}")
     if isinstance(subgrid, bool) or subgrid not in SUBGRIDS:
@@ -111,7 +124,7 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
         trans = np.empty(out_shape, np.float32)
         _core._build(ext, emission, color, trans, view, ortho, matrix,
                      INTERPOLATIONS.index(interpolation), int(subgrid), bool(correction), int(threads),
-                     clip_start, clip_end, exact, points)
+                     clip_start, clip_end, exact, points, plane)
         return color, trans
 
     if extinction.ndim == 3:
@@ -127,25 +140,27 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
 
 
 def build(extinction, emission, *, eye=None, direction=None, index_to_world=None, interpolation="linear",
-          subgrid=1, threads=0, correction=True, clip_start=0.0, clip_end=math.inf):
+          subgrid=1, threads=0, correction=True, clip_start=0.0, clip_end=math.inf, origin=None):
     """Build the ray-volume by wavefront propagation (the paper's method).
 
     Exactly one of ``eye`` (perspective, index space, anywhere) and ``direction`` (orthographic,
     camera -> scene, index space) is given.  ``interpolation`` is "linear" or "cubic" (limited, no
     overshoot); ``subgrid`` 3 makes every shell's lattice three times denser.  ``correction=False``
     gives the paper's scheme without the radial correction of the previous shell's values.
-    ``clip_start`` / ``clip_end`` (world lengths from the eye, perspective only) limit the part of
-    each ray that counts, as Blender's camera clipping does.  ``extinction`` may be RGB
+    ``clip_start`` / ``clip_end`` (world lengths from the eye) limit the part of each ray that
+    counts, as Blender's camera clipping does.  Orthographic views clip only with ``origin``, a point
+    of the camera plane (index space): rays then start on that plane moved by ``clip_start`` along
+    the direction and end at ``clip_end``; without it they cross the whole grid.  ``extinction`` may be RGB
     (nx, ny, nz, 3); transmittance is then RGB too.
 
     Returns ``(color, transmittance)``: float32 (nx, ny, nz, 3) and (nx, ny, nz) [or (..., 3)].
     """
     return _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
-                correction, clip_start, clip_end, False)
+                correction, clip_start, clip_end, False, origin=origin)
 
 
 def build_exact(extinction, emission, *, eye=None, direction=None, index_to_world=None, threads=0,
-                clip_start=0.0, clip_end=math.inf, points=None):
+                clip_start=0.0, clip_end=math.inf, points=None, origin=None):
     """The long-characteristics reference: every ray marched on its own through the trilinear
     medium (exact to about 1e-7 relative).  Same arguments and outputs as :func:`build`.
 
@@ -153,4 +168,4 @@ def build_exact(extinction, emission, *, eye=None, direction=None, index_to_worl
     a whole grid); the outputs are then (k, 3) and (k,).
     """
     return _run(extinction, emission, eye, direction, index_to_world, "linear", 1, threads, True,
-                clip_start, clip_end, True, points)
+                clip_start, clip_end, True, points, origin=origin)

@@ -21,6 +21,7 @@ def build(
     correction: bool = ...,
     clip_start: float = ...,
     clip_end: float = ...,
+    origin: Optional[Sequence[float]] = ...,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...
 def build_exact(
     extinction: npt.NDArray[np.float32],
@@ -33,4 +34,5 @@ def build_exact(
     clip_start: float = ...,
     clip_end: float = ...,
     points: Optional[npt.ArrayLike] = ...,
+    origin: Optional[Sequence[float]] = ...,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...

@@ -72,7 +72,7 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
 
 static const char build_doc[] =
     "_build(extinction, emission, color_out, transmittance_out, view, ortho, index_to_world, "
-    "interpolation, subgrid, correct, threads, clip_start, clip_end, exact)\n"
+    "interpolation, subgrid, correct, threads, clip_start, clip_end, exact[, points[, plane]])\n"
     "Low-level entry; use rayvolume_core.build().";
 
 static PyObject *py_build(PyObject *self, PyObject *args)
@@ -81,9 +81,10 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     PyObject *ext_o, *emi_o, *col_o, *tra_o, *view_o, *m_o;
     int ortho, interp, subgrid, correct, threads, exact;
     double clip_start, clip_end;
-    PyObject *pts_o = Py_None;
-    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp|O", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
-                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact, &pts_o))
+    PyObject *pts_o = Py_None, *plane_o = Py_None;
+    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp|OO", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
+                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact, &pts_o,
+                          &plane_o))
         return NULL;
     Py_buffer pts;
     int have_pts = 0;
@@ -107,6 +108,15 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     }
     if (read_doubles(view_o, view, 3, ortho ? "direction" : "eye") != 0) goto done;
     if (read_doubles(m_o, j.m, 9, "index_to_world") != 0) goto done;
+    double plane[4] = {0, 0, 0, 0};
+    int plane_clip = plane_o != Py_None;
+    if (plane_clip) {
+        if (!ortho) {
+            PyErr_SetString(PyExc_ValueError, "a camera plane is for orthographic views only");
+            goto done;
+        }
+        if (read_doubles(plane_o, plane, 4, "plane") != 0) goto done;
+    }
     if (!(clip_start >= 0.0) || !(clip_end > clip_start) || isnan(clip_end)) {
         PyErr_SetString(PyExc_ValueError, "clip_start must be >= 0 and below clip_end");
         goto done;
@@ -198,6 +208,8 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     }
     const long dims[3] = {(long)shape[0], (long)shape[1], (long)shape[2]};
     rv_job_setup(&j, dims, view, ortho, interp, subgrid, correct, threads, clip_start, clip_end, exact);
+    j.plane_clip = plane_clip;
+    memcpy(j.plane, plane, sizeof plane);
     j.out_c = b.col.buf;
     j.out_t = b.tra.buf;
     j.src_ext = b.ext.buf;

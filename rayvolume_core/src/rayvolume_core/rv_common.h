@@ -34,7 +34,10 @@ typedef struct {
     double eye[3];           /* perspective eye, index space */
     double dir[3];           /* orthographic direction, index space */
     int interp, subgrid, correct, nthreads;
-    double clip_start, clip_end;   /* world distances from the eye (perspective only) */
+    double clip_start, clip_end;   /* world distances from the eye (perspective), or depths from the
+                                    * camera plane (orthographic with plane_clip) */
+    int plane_clip;          /* orthographic: clip by depth from the camera plane */
+    double plane[4];         /* orthographic: world depth of index point x = plane[0..2] . x + plane[3] */
     float *out_c, *out_t;    /* unpadded outputs */
     const float *src_ext, *src_emi;   /* the inputs (validated before any kernel runs) */
     float *med;              /* perspective sub-grid: the medium alone, 4 floats (phi, psi) per padded
@@ -136,6 +139,22 @@ static inline double rv_len(const rv_job *j, const double w[3])
              + w[1] * (g[4] * w[1] + 2.0 * g[5] * w[2])
              + w[2] * g[8] * w[2];
     return q > 0.0 ? sqrt(q) : 0.0;
+}
+
+/* Orthographic with a camera plane: the world depth of index point x in front of that plane. */
+static inline double rv_plane_depth(const rv_job *j, const double x[3])
+{
+    return j->plane[0] * x[0] + j->plane[1] * x[1] + j->plane[2] * x[2] + j->plane[3];
+}
+
+/* Orthographic: the part of a step of world length `step` ending at depth `dep` inside the clip range
+ * (all of it without a camera plane). */
+static inline float rv_plane_step(const rv_job *j, double dep, float step)
+{
+    double lo = dep - step, hi = dep;
+    if (lo < j->clip_start) lo = j->clip_start;
+    if (hi > j->clip_end) hi = j->clip_end;
+    return hi > lo ? (float)(hi - lo) : 0.0f;
 }
 
 /* Length of the part of the world interval [a, b] (distances from the eye) inside the clip range. */

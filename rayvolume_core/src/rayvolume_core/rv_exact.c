@@ -172,9 +172,15 @@ void rv_march(const rv_job *j, const double a[3], const double b[3], int clip, f
         if (l1 > lo) lo = l1;
         if (l2 < hi) hi = l2;
     }
-    if (clip && len > 0.0) {
+    if (clip == 1 && len > 0.0) {
         if (j->clip_start / len > lo) lo = j->clip_start / len;
         if (j->clip_end / len < hi) hi = j->clip_end / len;
+    } else if (clip == 2) {     /* orthographic: depths from the camera plane, linear along the ray */
+        double da = rv_plane_depth(j, a), dd = rv_plane_depth(j, b) - da;
+        if (dd > 0.0) {
+            if ((j->clip_start - da) / dd > lo) lo = (j->clip_start - da) / dd;
+            if ((j->clip_end - da) / dd < hi) hi = (j->clip_end - da) / dd;
+        }
     }
     if (!(hi > lo) || len <= 0.0) return;
 
@@ -245,7 +251,7 @@ static void exact_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         float o[4];
         if (j->ortho) {
             for (int ax = 0; ax < 3; ax++) a[ax] = b[ax] - j->dir[ax] / un * far;
-            rv_march(j, a, b, 0, o);
+            rv_march(j, a, b, j->plane_clip ? 2 : 0, o);
         } else {
             rv_march(j, j->eye, b, 1, o);
         }

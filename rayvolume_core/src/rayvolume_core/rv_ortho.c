@@ -142,7 +142,15 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                 interpolate(j, g, NULL, a + (long)fl0, b + (long)fl1, fa, fb, kk - g->sg, val, &phi, psi, w16, 1);
                 float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                                0.5f * (psi[2] + out->psi[2])};
-                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+                float step = g->step;
+                if (j->plane_clip) {    /* rays start at the camera plane moved by clip_start */
+                    double x[3];
+                    x[g->a0] = (double)a;
+                    x[g->a1] = (double)b;
+                    x[g->k] = (double)kk;
+                    step = rv_plane_step(j, rv_plane_depth(j, x), g->step);
+                }
+                rv_step(val, 0.5f * (phi + out->phi), qb, step, out);
             }
         }
         rv_barrier_wait(bar);
@@ -188,7 +196,8 @@ static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *arg
                 if (prev) interpolate(j, g, prev, A + (long)fl0, B + (long)fl1, fa, fb, 0, val, &phi, psi, w16, 0);
                 float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                                0.5f * (psi[2] + out->psi[2])};
-                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+                float step = j->plane_clip ? rv_plane_step(j, rv_plane_depth(j, x), g->step) : g->step;
+                rv_step(val, 0.5f * (phi + out->phi), qb, step, out);
                 if (A % 3 == 0 && B % 3 == 0 && A >= 0 && B >= 0 && kk >= 0 && kk < nk) {
                     long c[3];
                     c[g->a0] = A / 3;
