@@ -39,10 +39,11 @@ def density_scale(object_matrix_world, object_space=True):
 
 
 def view_in_index_space(array_to_world_m, camera_matrix_world, orthographic):
-    """Core view arguments: {'eye': ...} or {'direction': ...}, plus 'index_to_world'.
+    """Core view arguments: {'eye': ...} or {'direction': ..., 'origin': ...}, plus 'index_to_world'.
 
     The eye (perspective) is the camera origin mapped to array index space; the orthographic
-    direction is the camera's -Z axis mapped by the inverse linear part (camera -> scene).
+    direction is the camera's -Z axis mapped by the inverse linear part (camera -> scene), and its
+    origin the camera's position in index space (a point of the camera plane).
     """
     m = np.asarray(array_to_world_m, dtype=np.float64)
     cam = as_matrix(camera_matrix_world) if not isinstance(camera_matrix_world, np.ndarray) \
@@ -53,6 +54,8 @@ def view_in_index_space(array_to_world_m, camera_matrix_world, orthographic):
         forward = -cam[:3, 2]
         d = inv[:3, :3] @ forward
         out["direction"] = d / np.linalg.norm(d)
+        # The camera's own position: its rays start on the plane through it (moved by clip_start).
+        out["origin"] = np.linalg.solve(m[:3, :3], cam[:3, 3] - m[:3, 3])
     else:
         # Subtract the translations before the inverse linear map: at 10^5 units from the origin
         # this keeps full precision in the eye's fractional voxel position.

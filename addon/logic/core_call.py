@@ -7,9 +7,11 @@ def core():
 
 
 def build(extinction, emission, view, *, interpolation, subgrid, threads, clip_start, clip_end):
-    """Rays start at the camera's clip_start and end at clip_end, as Blender's do (docs/method.md 4)."""
+    """Rays start at the camera's clip_start and end at clip_end, as Blender's do (docs/method.md 4):
+    from the eye (perspective) or the camera plane through view['origin'] (orthographic); an
+    orthographic view without an origin (a sun's) crosses the whole grid."""
     kw = dict(view, interpolation=interpolation, subgrid=subgrid, threads=threads)
-    if "eye" in view:
+    if "eye" in view or "origin" in view:
         kw.update(clip_start=float(clip_start), clip_end=float(clip_end))
     return core().build(extinction, emission, **kw)
 

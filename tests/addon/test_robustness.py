@@ -234,3 +234,102 @@ def test_principled_volume_warns_about_temperature_only_when_used(addon_on, tmp_
     pv.inputs["Blackbody Intensity"].default_value = 1.0
     reports = _setup()
     assert [r for r in reports if "temperature" in r[1] and ob.name in r[1]], reports
+
+
+def _sparse_vdb(path):
+    ov = S.openvdb()
+    if ov is None:
+        return None
+    g = ov.FloatGrid()
+    g.name = "density"
+    g.transform = ov.createLinearTransform(voxelSize=0.01)
+    acc = g.getAccessor()
+    acc.setValueOn((0, 0, 0), 1.0)
+    acc.setValueOn((2000, 2000, 2000), 1.0)
+    ov.write(str(path), grids=[g])
+    return str(path)
+
+
+def test_every_bad_case_at_once_good_volume_still_renders(addon_on, tmp_path, capfd):
+    """The floor of issue 18: frame changes over a scene holding every bad case at once never
+    raise, and the good volume renders as well against Cycles as when it is alone (0.5 dB)."""
+    scene = bpy.context.scene
+    fog = S.fog_material("Fog", density=2.5, emission=(0.8, 0.6, 0.4), strength=0.8)
+    path = S.write_vdb(tmp_path / "good.vdb", {"density": S.ball(24, radius=0.45, soft=0.3)}, voxel_size=0.1)
+    S.volume_object(path, name="Good", material=fog)
+    S.mesh_object("plane", "Card", S.emissive_material("Card", (0.2, 0.5, 0.8)),
+                  location=(1.2, 1.2, 1.2), rotation=(1.1, 0.0, 0.4), scale=(1.6, 1.6, 1))
+    cam = S.camera((5.0, -3.5, 3.0), (1.2, 1.2, 1.2))
+    S.render_settings(scene, "CYCLES", samples=64)
+    ref = S.render_exr(scene, tmp_path / "cycles.exr")
+    S.render_settings(scene, "BLENDER_EEVEE")
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    alone = S.psnr(S.render_exr(scene, tmp_path / "alone.exr"), ref)
+
+    # Every bad case, out of the camera's view (behind it) so that Cycles' picture is the same;
+    # they are still visible objects, so Set Up and the handlers process them.
+    behind = lambda i: (9.0 + 3 * i, -8.0, 4.0)   # noqa: E731
+    bad = []
+    flat = S.volume_object(path, name="Flat", material=fog, location=(1.0, 1.0, 1.0))
+    flat.scale = (0.0, 0.0, 0.0)
+    d = S.ball(12, radius=0.45, soft=0.3)
+    d[6, 6, 6], d[5, 6, 6] = np.inf, np.nan
+    bad.append(S.volume_object(S.write_vdb(tmp_path / "hot.vdb", {"density": d}, voxel_size=0.1), name="Hot",
+                               material=fog, location=behind(0)))
+    sparse = _sparse_vdb(tmp_path / "sparse.vdb")
+    if sparse is not None:
+        bad.append(S.volume_object(sparse, name="Sparse", material=fog, location=behind(1)))
+    bad.append(S.volume_object(path, name="Tex", material=_textured_fog("TexMat"), location=behind(2)))
+    later = S.volume_object(path, name="Later", material=fog, location=behind(3))
+    bad.append(later)
+    for ob in bad:
+        ob.hide_render = True
+    bpy.ops.mesh.primitive_cube_add(size=0.2, location=behind(4))
+    not_a_camera = bpy.context.object
+    not_a_camera.hide_render = True
+    capfd.readouterr()
+    reports = _setup()
+    named = " ".join(m for _, m in reports)
+    for n in ["Flat", "Tex", "Hot"] + (["Sparse"] if sparse else []):
+        assert n in named, reports
+    assert _parts_of("Later") and _parts_of("Good")
+    # Frame changes: the camera becomes a mesh, a set-up volume is scaled to 0, the camera returns.
+    for f in range(2, 7):
+        if f == 3:
+            scene.camera = not_a_camera
+        if f == 4:
+            later.scale = (0.0, 0.0, 0.0)
+        if f == 5:
+            scene.camera = cam
+        scene.frame_set(f)
+        handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())   # must not raise either
+    err = capfd.readouterr().err
+    assert "Traceback" not in err, err
+    assert any("Later" in e for e in scene_setup.last_errors), scene_setup.last_errors
+    together = S.psnr(S.render_exr(scene, tmp_path / "together.exr"), ref)
+    print(f"\n[every bad case] PSNR vs Cycles: good volume alone {alone:.2f} dB, with every bad case {together:.2f} dB")
+    assert alone >= 38.0
+    assert abs(together - alone) <= 0.5
+
+
+def test_orthographic_camera_inside_a_fog_slab_matches_cycles(addon_on, tmp_path):
+    """Rays of an orthographic camera start at its plane moved by clip_start (issue 18: the centre
+    pixel was 0.060 against Cycles' 0.337, as if the camera stood outside the slab)."""
+    scene = bpy.context.scene
+    n = (40, 40, 20)
+    path = S.write_vdb(tmp_path / "slab.vdb", {"density": np.ones(n, np.float32)}, voxel_size=0.1)
+    S.volume_object(path, name="Slab", material=S.fog_material("SlabMat", density=0.6, emission=(0.5, 0.55, 0.6),
+                                                                strength=0.4))
+    cam = S.camera((2.0, 1.0, 1.0), (2.0, 4.0, 1.0), ortho_scale=1.6)
+    cam.data.clip_start = 0.3
+    w, h = 96, 54
+    S.render_settings(scene, "CYCLES", width=w, height=h, samples=32)
+    ref = S.render_exr(scene, tmp_path / "cycles.exr")
+    S.render_settings(scene, "BLENDER_EEVEE", width=w, height=h)
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    rv = S.render_exr(scene, tmp_path / "eevee_rayvolume.exr")
+    c_ref, c_rv = ref[h // 2, w // 2].mean(), rv[h // 2, w // 2].mean()
+    p = S.psnr(rv, ref)
+    print(f"\n[ortho inside slab] centre pixel: Cycles {c_ref:.4f}, Eevee + rayvolume {c_rv:.4f}; PSNR {p:.2f} dB")
+    assert abs(c_rv / c_ref - 1.0) < 0.02
+    assert p >= 38.0

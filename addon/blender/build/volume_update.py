@@ -237,8 +237,9 @@ def _build(scene, obj, cam, ext, emi, shape, a2w):
     lo, hi = box
     sl = tuple(slice(a, b + 1) for a, b in zip(lo, hi))
     full = tuple(b - a + 1 for a, b in zip(lo, hi)) == tuple(shape)
-    if "eye" in view:
-        view["eye"] = view["eye"] - np.asarray(lo, dtype=np.float64)
+    for k in ("eye", "origin"):
+        if k in view:
+            view[k] = view[k] - np.asarray(lo, dtype=np.float64)
     global core_calls
     core_calls += 1
     try:
