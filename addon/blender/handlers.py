@@ -23,7 +23,7 @@ def update_scene(scene, depsgraph):
             depsgraph = bpy.context.evaluated_depsgraph_get()
         return scene_setup.refresh(scene, depsgraph)
     except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
-        scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e)]
+        scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e, setup=False)]
         return 0
     finally:
         _busy = False
@@ -45,7 +45,7 @@ def on_render_pre(scene, depsgraph=None):
         try:
             volume_slices.show_for_engine(scene)
         except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
-            scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e)]
+            scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e, setup=False)]
     if not _active(scene):
         return
     update_scene(scene, depsgraph)

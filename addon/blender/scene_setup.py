@@ -112,13 +112,18 @@ def _record_stats(scene, stats):
     s.voxels_total = sum(x["total"] for x in stats)
 
 
-def failure(name, e):
+def failure(name, e, setup=True):
     """The report for an exception out of one volume's build: ours name the object already; any
-    other is a defect, named with its type, its traceback on the console."""
+    other is a defect, named with its type, its traceback on the console. Set Up leaves a failed
+    volume to Eevee's own volumetrics; a handler only skips it (its last build stays)."""
     if isinstance(e, volume_update.VolumeError):
-        return str(e)
-    traceback.print_exception(e)
-    return f"{name}: could not be built ({type(e).__name__}: {e}); it is left to Eevee's own volumetrics"
+        msg = str(e)
+    else:
+        traceback.print_exception(e)
+        msg = f"{name}: could not be built ({type(e).__name__}: {e})"
+        if setup:
+            msg += "; it is left to Eevee's own volumetrics"
+    return msg if setup else msg + " [per-frame update skipped; run Set Up again once fixed]"
 
 
 def _abandon(scene, depsgraph, group, hidden):
@@ -284,12 +289,12 @@ def refresh(scene, depsgraph, force=False):
         try:
             st, more = _refresh_one(scene, depsgraph, hull, force)
         except Exception as e:  # noqa: BLE001
-            errors.append(failure(src, e))
+            errors.append(failure(src, e, setup=False))
             continue
         stats.extend(x for x in [st] if x is not None)
         for x in more:
             if isinstance(x, Exception):
-                errors.append(failure(src, x))
+                errors.append(failure(src, x, setup=False))
             elif x is not None:
                 stats.append(x)
     if errors or stats:

@@ -17,6 +17,7 @@ class RAYVOLUME_PT_main(bpy.types.Panel):
         col.prop(s, "subgrid")
         col.prop(s, "resolution_scale")
         col.prop(s, "threads")
+        col.prop(s, "memory_budget")
         col.prop(s, "use_culling")
         col.prop(s, "overlap_method")
         if s.overlap_method == "SLICES":
