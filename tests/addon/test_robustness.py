@@ -9,6 +9,7 @@ import resource
 
 import bpy
 import numpy as np
+import pytest
 
 import scenes as S
 from addon.blender import handlers, names, scene_setup
@@ -53,9 +54,11 @@ def test_camera_set_to_a_mesh_is_reported_in_the_handler(addon_on, tmp_path):
     assert volume_update.build_count == before
     errs = [e for e in scene_setup.last_errors if "Cube" in e and "camera" in e]
     assert len(errs) == 1, scene_setup.last_errors
-    # Set Up refuses too, with the same reason, and changes nothing.
+    # Set Up refuses too, with the same reason, and changes nothing; so does Compare with Cycles.
     reports = _setup()
     assert any("Cube" in m and "not a camera" in m for m in _errors(reports)), reports
+    with pytest.raises(RuntimeError, match="'Cube' is not a camera"):     # the operator's ERROR report
+        bpy.ops.rayvolume.compare_cycles()
 
 
 def test_volume_scaled_to_zero(addon_on, tmp_path):
@@ -115,24 +118,26 @@ def _rss_mib():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def test_sparse_vdb_with_two_voxels_far_apart_is_refused_before_allocating(addon_on, tmp_path):
-    """An 11 KB file whose active box is 2001^3 voxels: refused by the memory budget, naming the
-    size and Resolution Scale, and nothing of that size allocated."""
+def _sparse_vdb(path):
     ov = S.openvdb()
-    path = str(tmp_path / "sparse.vdb")
     if ov is None:
-        from addon.logic import vdb_io
-        vdb_io.write(path, [vdb_io.Grid.from_dense("density", np.ones((1, 1, 1), np.float32), voxel_size=0.01),
-                            ])
-        import pytest
-        pytest.skip("needs the openvdb module to write a sparse grid")
+        return None
     g = ov.FloatGrid()
     g.name = "density"
     g.transform = ov.createLinearTransform(voxelSize=0.01)
     acc = g.getAccessor()
     acc.setValueOn((0, 0, 0), 1.0)
     acc.setValueOn((2000, 2000, 2000), 1.0)
-    ov.write(path, grids=[g])
+    ov.write(str(path), grids=[g])
+    return str(path)
+
+
+def test_sparse_vdb_with_two_voxels_far_apart_is_refused_before_allocating(addon_on, tmp_path):
+    """A file of a few KB whose two active voxels span 2001 voxels per axis: refused by the budget, naming the
+    size and Resolution Scale, and nothing of that size allocated."""
+    path = _sparse_vdb(tmp_path / "sparse.vdb")
+    if path is None:
+        pytest.skip("needs the openvdb module (Blender 4.5+) to write a sparse grid")
     S.volume_object(path, name="Sparse", material=S.fog_material("SparseMat"))
     _good(tmp_path, location=(-3, 0, 0))
     S.camera((0.0, -30.0, 10.0), (0.0, 0.0, 0.0))
@@ -234,20 +239,6 @@ def test_principled_volume_warns_about_temperature_only_when_used(addon_on, tmp_
     pv.inputs["Blackbody Intensity"].default_value = 1.0
     reports = _setup()
     assert [r for r in reports if "temperature" in r[1] and ob.name in r[1]], reports
-
-
-def _sparse_vdb(path):
-    ov = S.openvdb()
-    if ov is None:
-        return None
-    g = ov.FloatGrid()
-    g.name = "density"
-    g.transform = ov.createLinearTransform(voxelSize=0.01)
-    acc = g.getAccessor()
-    acc.setValueOn((0, 0, 0), 1.0)
-    acc.setValueOn((2000, 2000, 2000), 1.0)
-    ov.write(str(path), grids=[g])
-    return str(path)
 
 
 def test_every_bad_case_at_once_good_volume_still_renders(addon_on, tmp_path, capfd):

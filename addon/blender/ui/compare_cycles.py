@@ -105,7 +105,14 @@ class RAYVOLUME_OT_compare_cycles(bpy.types.Operator):
         if scene.camera is None:
             self.report({"ERROR"}, f"compare: scene '{scene.name}' has no camera")
             return {"CANCELLED"}
-        value, img = compare_frame(scene, self.width, self.samples)
+        if scene.camera.type != "CAMERA":
+            self.report({"ERROR"}, f"compare: the scene camera '{scene.camera.name}' is not a camera")
+            return {"CANCELLED"}
+        try:
+            value, img = compare_frame(scene, self.width, self.samples)
+        except (RuntimeError, OSError, ValueError) as e:     # a failed render or unreadable EXR
+            self.report({"ERROR"}, f"compare failed: {e}")
+            return {"CANCELLED"}
         scene.rayvolume.compare_psnr = value if value != float("inf") else 999.0
         self.report({"INFO"}, f"Eevee + ray-volumes vs Cycles at frame {scene.frame_current}: {value:.1f} dB "
                               f"(difference x10 in image '{img.name}')")

@@ -17,7 +17,11 @@ class RAYVOLUME_OT_setup(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        reports = scene_setup.setup(context.scene, context.evaluated_depsgraph_get())
+        try:
+            reports = scene_setup.setup(context.scene, context.evaluated_depsgraph_get())
+        except Exception as e:  # noqa: BLE001 (per-volume problems are caught inside; this is a defect)
+            self.report({"ERROR"}, scene_setup.failure(context.scene.name, e))
+            return {"CANCELLED"}
         if not context.scene.rayvolume.is_setup:
             _report_all(self, reports)
             return {"CANCELLED"}
