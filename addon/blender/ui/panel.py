@@ -43,6 +43,7 @@ class RAYVOLUME_PT_quality(_RenderTab, bpy.types.Panel):
         col.prop(s, "resolution_scale")
         col.prop(s, "use_culling")
         col.prop(s, "threads")
+        col.prop(s, "memory_budget")
 
 
 class RAYVOLUME_PT_several(_RenderTab, bpy.types.Panel):
