@@ -1,4 +1,6 @@
 """Set up, refresh and remove the ray-volume of every visible Volume object of a scene."""
+import traceback
+
 import bpy
 import numpy as np
 from mathutils import Vector
@@ -120,11 +122,51 @@ def _name(hull):
     return hull.get(names.SOURCE_KEY, hull.name)
 
 
+def failure(name, e, setup=True):
+    """The report for an exception out of one volume's build: ours name the object already; any
+    other is a defect, named with its type, its traceback on the console. Set Up leaves a failed
+    volume to Eevee's own volumetrics; a handler only skips it (its last build stays)."""
+    if isinstance(e, volume_update.VolumeError):
+        msg = str(e)
+    else:
+        traceback.print_exception(e)
+        msg = f"{name}: could not be built ({type(e).__name__}: {e})"
+        if setup:
+            msg += "; it is left to Eevee's own volumetrics"
+    return msg if setup else msg + " [per-frame update skipped; run Set Up again once fixed]"
+
+
+def _abandon(scene, depsgraph, group, hidden):
+    """A group failed during Set Up: nothing of it is left half-made. Its composite comes off the
+    meshes, its datablocks go, and its volumes' materials are shown to Eevee again (Eevee's own
+    volumetrics draw them) unless another volume still renders with the same material."""
+    for member in group:        # (the composite comes off the meshes there)
+        _remove_volume(scene, state.identity(member))
+    others = {volume_update.volume_material(o, depsgraph) for o in candidate_volumes(scene) if o not in group}
+    for member in group:
+        mat = volume_update.volume_material(member, depsgraph)
+        if mat is not None and mat not in others and wrap_materials.is_wrapped(mat) \
+                and not wrap_materials.composite_nodes(mat):
+            wrap_materials.unwrap(mat)
+    for mat in hidden:
+        if mat not in others and wrap_materials.is_wrapped(mat):
+            wrap_materials.unwrap(mat)
+
+
+def _drop_empty_collection(scene):
+    sid = state.identity(scene)
+    for coll in [c for c in scene.collection.children if names.is_part(c, sid, None, "collection")]:
+        if not coll.objects and not coll.children:
+            bpy.data.collections.remove(coll)
+
+
 def setup(scene, depsgraph):
-    """-> list of (level, message). Idempotent: a second run changes nothing more."""
+    """-> list of (level, message). Idempotent: a second run changes nothing more. A volume that
+    fails is reported naming it and leaves nothing behind; the others are still set up."""
     reports = []
-    if volume_update.active_camera(scene) is None:
-        return [("ERROR", f"scene '{scene.name}' has no camera: nothing set up")]
+    why = volume_update.camera_problem(scene)
+    if why:
+        return [("ERROR", f"{why}: nothing set up")]
     state.identity(scene, create=True)
     reports.extend(("WARNING", m) for m in _replace_legacy())
     reports.extend(("WARNING", m) for m in _tidy(scene))
@@ -149,6 +191,7 @@ def setup(scene, depsgraph):
                 {state.identity(v) for g in plan for v in g[1:]} if method.key == "SLICES" else set())
     for group in plan:
         obj = group[0]
+        hidden = []
         try:
             image = _image(scene, obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
@@ -159,26 +202,28 @@ def setup(scene, depsgraph):
             method.mark(hull, group)
             method.make(scene, group, sampler, _collection(scene))
             st, *guest_stats = method.build(scene, depsgraph, group, hull, image, sampler, force=True)
-        except volume_update.VolumeError as e:
-            reports.append(("ERROR", str(e)))
-            for v in group:
-                _remove_volume(scene, state.identity(v))
+            for member in group:
+                mat = volume_update.volume_material(member, depsgraph)
+                if wrap_materials.hide_from_eevee(mat) is not None:
+                    hidden.append(mat)
+            _wrap_meshes(scene, obj, composite, st["corners"], reports)
+            mesh_index.update(scene, depsgraph, obj, composite)
+            shadows.setup(scene, obj, composite, st["corners"], hull, reports)
+        except Exception as e:  # noqa: BLE001 (one volume's problem: report it, carry on)
+            reports.append(("ERROR", failure(obj.name, e)))
+            _abandon(scene, depsgraph, group, hidden)
             continue
         stats.append(st)
         stats.extend(x for x in guest_stats if x is not None)
         reports.extend(("WARNING", w) for w in st["warnings"])
         for x in guest_stats:
             reports.extend(("WARNING", w) for w in (x or {}).get("warnings", []))
-        for member in group:
-            wrap_materials.hide_from_eevee(volume_update.volume_material(member, depsgraph))
-        _wrap_meshes(scene, obj, composite, st["corners"], reports)
-        mesh_index.update(scene, depsgraph, obj, composite)
-        shadows.setup(scene, obj, composite, st["corners"], hull, reports)
     if stats:
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
     elif not hulls(scene):
         scene.rayvolume.is_setup = False
+        _drop_empty_collection(scene)
     return reports
 
 
@@ -300,51 +345,75 @@ def hulls(scene):
     return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
 
 
+def _note_errors(ss, errors):
+    """Handler errors: shown in the panel (errors(scene)); printed once, not again every frame."""
+    if errors != ss.errors:
+        for e in errors:
+            if e not in ss.errors:
+                print("rayvolume:", e)
+    ss.errors[:] = errors
+
+
 def refresh(scene, depsgraph, force=False, tidy=False):
-    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt. tidy (frame
-    changes outside renders): also remove the parts of volumes that left the scene."""
+    """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt. Never raises for
+    one volume's problem: it is reported (errors(scene)) and the other volumes carry on. tidy
+    (frame changes outside renders): also remove the parts of volumes that left the scene."""
     stats = []
     errors = []
     ss = state.of_scene(scene)
+    found = hulls(scene)
+    why = volume_update.camera_problem(scene) if found else None
+    if why:        # one report for the scene, not one per volume
+        _note_errors(ss, [why])
+        return 0
     for copy, orig in state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"]):
         errors.append(f"{copy.name}: a copy of the set-up volume '{orig.name}', given an identity of its own; "
                       "run Set Up to give it its ray-volume (until then Eevee does not show it)")
     if tidy:
         errors.extend(_tidy(scene))
+        found = hulls(scene)
     by_id = state.volumes_by_id(scene)
-    for hull in hulls(scene):
-        vid = hull.get(names.VOLUME_KEY)
-        obj = by_id.get(vid)
-        if obj is None:
-            errors.append(f"'{_name(hull)}' is no longer in the scene: its ray-volume is removed at the next "
-                          "frame change or Set Up")
-            continue
-        if hull.get(names.SOURCE_KEY) != obj.name:
-            hull[names.SOURCE_KEY] = obj.name      # renamed: shown by that name
-        image = state.part(bpy.data.images, scene, vid, "atlas")
-        sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
-        if image is None or sampler is None:
-            continue
-        method, group, gone = overlap_methods.group_of(scene, hull, obj, by_id)
-        if gone:            # members that left the scene: the group goes on without them
-            method.mark(hull, group)
-            errors.append(f"{obj.name}: {gone} volume(s) of its overlap group left the scene; drawn without "
-                          "them (run Set Up to regroup)")
+    for hull in found:
+        src = _name(hull)
+        more = []
         try:
-            built = method.build(scene, depsgraph, group, hull, image, sampler, force=force, errors=errors)
-        except volume_update.VolumeError as e:
-            errors.append(str(e))
+            built = _refresh_one(scene, depsgraph, hull, by_id, force, errors, more)
+        except Exception as e:  # noqa: BLE001
+            errors.append(failure(src, e, setup=False))
             continue
         stats.extend(st for st in built if st is not None)
-        # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
-        mesh_index.update(scene, depsgraph, obj, state.part(bpy.data.node_groups, scene, vid, "composite"))
-    if errors:
-        ss.errors[:] = errors
-        for e in errors:
-            print("rayvolume:", e)
+        errors.extend(failure(src, e, setup=False) for e in more)
+    if errors or stats:
+        _note_errors(ss, errors)
     if stats:
         _record_stats(scene, stats)
     return len(stats)
+
+
+def _refresh_one(scene, depsgraph, hull, by_id, force, errors, more):
+    """-> [the volume's or group's stats, each guest's] (None where unchanged); a guest's exception
+    goes into `more`, a report into `errors`."""
+    vid = hull.get(names.VOLUME_KEY)
+    obj = by_id.get(vid)
+    if obj is None:
+        errors.append(f"'{_name(hull)}' is no longer in the scene: its ray-volume is removed at the next "
+                      "frame change or Set Up")
+        return []
+    if hull.get(names.SOURCE_KEY) != obj.name:
+        hull[names.SOURCE_KEY] = obj.name      # renamed: shown by that name
+    image = state.part(bpy.data.images, scene, vid, "atlas")
+    sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
+    if image is None or sampler is None:
+        return []
+    method, group, gone = overlap_methods.group_of(scene, hull, obj, by_id)
+    if gone:            # members that left the scene: the group goes on without them
+        method.mark(hull, group)
+        errors.append(f"{obj.name}: {gone} volume(s) of its overlap group left the scene; drawn without "
+                      "them (run Set Up to regroup)")
+    built = method.build(scene, depsgraph, group, hull, image, sampler, force=force, errors=more)
+    # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
+    mesh_index.update(scene, depsgraph, obj, state.part(bpy.data.node_groups, scene, vid, "composite"))
+    return built
 
 
 def _mine(db, sid, alone):

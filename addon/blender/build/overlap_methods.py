@@ -26,8 +26,8 @@ class Separate:
         """The datablocks beyond the anchor's atlas, sampler, composite and hull (Set Up only)."""
 
     def build(self, scene, depsgraph, group, hull, image, sampler, force=False, errors=None):
-        """Rebuild what changed. -> [stats] (None for a part unchanged). A VolumeError of the
-        anchor is raised; of another member, appended to errors if given, else raised."""
+        """Rebuild what changed. -> [stats] (None for a part unchanged). An exception of the anchor
+        is raised; of a slices guest, appended to `errors` (a list, given by a refresh), else raised."""
         return [volume_update.update(scene, depsgraph, group[0], hull, image, sampler, force=force)]
 
 
@@ -61,10 +61,10 @@ class Slices(Separate):
         for guest in group[1:]:         # after the host: they read its last build
             try:
                 out.append(volume_slices.update(scene, depsgraph, group[0], guest, force=force))
-            except volume_update.VolumeError as e:
+            except Exception as e:  # noqa: BLE001 (one guest's problem: the host and the others carry on)
                 if errors is None:
                     raise
-                errors.append(str(e))
+                errors.append(e)
         return out
 
 
