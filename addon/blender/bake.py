@@ -19,7 +19,7 @@ import os
 import bpy
 import numpy as np
 
-from . import handlers, names, scene_setup
+from . import handlers, names, scene_setup, state
 from .build import volume_slices
 from .build.volume_update import RGB_IMAGE
 
@@ -166,15 +166,21 @@ def _farm_path(path):
     return path
 
 
-def _switch_to_sequence(src, image_kind, sampler_kind, folder, start, end):
-    img = bpy.data.images.get(names.per_volume(image_kind, src))
-    if img is None or not names.tagged(img):
+def _part(scene, hull, collection, kind):
+    """The hull's volume's datablock of this kind (found by ids, whatever it is called now)."""
+    return state.part(collection, scene, hull.get(names.VOLUME_KEY), kind)
+
+
+def _switch_to_sequence(scene, hull, image_kind, sampler_kind, folder, start, end):
+    src = hull[names.SOURCE_KEY]
+    img = _part(scene, hull, bpy.data.images, image_kind)
+    if img is None:
         return
     img.source = "SEQUENCE"
     img.filepath = _farm_path(os.path.join(folder, _image_file(image_kind, src, start)))
     img.colorspace_settings.name = "Non-Color"
     img.alpha_mode = "CHANNEL_PACKED"
-    grp = bpy.data.node_groups[names.per_volume(sampler_kind, src)]
+    grp = _part(scene, hull, bpy.data.node_groups, sampler_kind)
     for n in grp.nodes:
         if n.bl_idname == "ShaderNodeTexImage":
             n.image_user.frame_start = start
@@ -198,14 +204,13 @@ def unbake(scene):
     before the bake. For Set Up, Bake and Remove after a bake (the files stay on disk)."""
     rec = scene.get(BAKE_KEY)
     for hull in scene_setup.hulls(scene):
-        src = hull[names.SOURCE_KEY]
         for image_kind, group_kinds in _BAKED:
-            img = bpy.data.images.get(names.per_volume(image_kind, src))
-            if img is not None and names.tagged(img) and img.source != "GENERATED":
+            img = _part(scene, hull, bpy.data.images, image_kind)
+            if img is not None and img.source != "GENERATED":
                 img.source = "GENERATED"
                 img.filepath = ""
             for kind in group_kinds:
-                grp = bpy.data.node_groups.get(names.per_volume(kind, src))
+                grp = _part(scene, hull, bpy.data.node_groups, kind)
                 if grp is None or grp.animation_data is None:
                     continue
                 act = grp.animation_data.action
@@ -260,11 +265,12 @@ def _check_bakeable(scene):
 def _write_frame(scene, context, hulls, folder, f):
     """Build frame f and write its EXRs, then its record. -> images written. BakeError (and none
     of this frame's files left) when a volume cannot be built."""
-    del scene_setup.last_errors[:]
+    errors = scene_setup.errors(scene)
+    del errors[:]
     scene.frame_set(f)
     handlers.update_scene(scene, context.evaluated_depsgraph_get())
-    if scene_setup.last_errors:
-        raise BakeError(f"frame {f}: {'; '.join(scene_setup.last_errors)}")
+    if errors:
+        raise BakeError(f"frame {f}: {'; '.join(errors)}")
     record = {"version": RECORD_VERSION, "frame": f, "volumes": {}}
     done = []
     try:
@@ -272,8 +278,8 @@ def _write_frame(scene, context, hulls, folder, f):
             src = hull[names.SOURCE_KEY]
             entry = record["volumes"][src] = {"images": [], "constants": {}}
             for image_kind, group_kinds in _BAKED:
-                img = bpy.data.images.get(names.per_volume(image_kind, src))
-                if img is None or not names.tagged(img):     # e.g. no volume shadow here
+                img = _part(scene, hull, bpy.data.images, image_kind)
+                if img is None:     # e.g. no volume shadow here
                     continue
                 w, h = img.size
                 px = np.empty(w * h * 4, dtype=np.float32)
@@ -286,7 +292,7 @@ def _write_frame(scene, context, hulls, folder, f):
                 done.append(name)
                 entry["images"].append(name)
                 for kind in group_kinds:
-                    grp = bpy.data.node_groups.get(names.per_volume(kind, src))
+                    grp = _part(scene, hull, bpy.data.node_groups, kind)
                     if grp is not None:
                         entry["constants"][grp.name] = _read_constants(grp)
         path = os.path.join(folder, RECORD.format(f))
@@ -398,7 +404,7 @@ def switch(context, start, end, folder):
         _hold_keys(grp)
     for hull in hulls:
         for image_kind, group_kinds in _BAKED:
-            _switch_to_sequence(hull[names.SOURCE_KEY], image_kind, group_kinds[0], folder, start, end)
+            _switch_to_sequence(scene, hull, image_kind, group_kinds[0], folder, start, end)
     scene[BAKE_KEY] = json.dumps({"folder": _farm_path(folder), "start": start, "end": end, "enabled": enabled})
     scene.rayvolume.enabled = False   # baked: the handlers must not overwrite the sequence
     scene.frame_set(scene.frame_current)

@@ -2,7 +2,7 @@
 import bpy
 from bpy.app.handlers import persistent
 
-from . import names, scene_setup
+from . import names, scene_setup, state
 from .build import volume_slices
 from .shading import wrap_materials
 
@@ -14,7 +14,8 @@ def _active(scene):
     return s is not None and s.is_setup and s.enabled
 
 
-def update_scene(scene, depsgraph):
+def update_scene(scene, depsgraph, tidy=False):
+    """tidy: also remove the parts of volumes that left the scene (frame changes, not renders)."""
     global _busy
     if _busy:
         return 0
@@ -22,19 +23,25 @@ def update_scene(scene, depsgraph):
     try:
         if depsgraph is None:
             depsgraph = bpy.context.evaluated_depsgraph_get()
-        return scene_setup.refresh(scene, depsgraph)
+        return scene_setup.refresh(scene, depsgraph, tidy=tidy)
     except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
-        scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e, setup=False)]
+        scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
         return 0
     finally:
         _busy = False
+
+
+def _rendering():
+    is_job_running = getattr(bpy.app, "is_job_running", None)
+    return bool(is_job_running and is_job_running("RENDER"))
 
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
     if not _active(scene):
         return
-    update_scene(scene, depsgraph)
+    # Removing a deleted volume's datablocks is left out while a render job runs.
+    update_scene(scene, depsgraph, tidy=not _rendering())
 
 
 @persistent
@@ -46,7 +53,7 @@ def on_render_pre(scene, depsgraph=None):
         try:
             volume_slices.show_for_engine(scene)
         except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
-            scene_setup.last_errors[:] = [scene_setup.failure(scene.name, e, setup=False)]
+            scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
     if not _active(scene):
         return
     update_scene(scene, depsgraph)
@@ -113,6 +120,8 @@ def on_save_post(*_args):
 
 @persistent
 def on_load_post(*_args):
+    # Another file: nothing remembered holds for it (the same ids come back when a file is reopened).
+    state.forget()
     if not _live_setup():
         return
     for m in _hidden_volumes():

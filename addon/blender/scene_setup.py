@@ -6,47 +6,52 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
-from . import names
-from .build import joint_volumes, shadows, volume_slices, volume_update
+from . import names, state
+from .build import joint_volumes, overlap_methods, shadows, volume_slices, volume_update
 from .shading import mesh_index, node_groups, wrap_materials
 
-last_errors = []     # from handler runs (no operator to report to); shown in the panel
+def errors(scene):
+    """Problems from handler runs (no operator to report them to), shown in the panel."""
+    return state.of_scene(scene, create=False).errors
 
 
 def _collection(scene):
-    coll = bpy.data.collections.get(names.COLLECTION)
-    if coll is None:
-        coll = names.tag(bpy.data.collections.new(names.COLLECTION))
-    if coll.name not in scene.collection.children:
-        scene.collection.children.link(coll)
+    """The scene's own collection of hulls and slices (each set-up scene has one)."""
+    sid = state.identity(scene, create=True)
+    for coll in scene.collection.children:
+        if names.is_part(coll, sid, None, "collection"):
+            return coll
+    coll = state.own(bpy.data.collections.new(names.COLLECTION), scene, None, "collection")
+    scene.collection.children.link(coll)
     return coll
 
 
-def _image(obj, kind="atlas"):
-    return node_groups.data_image(obj, kind)
+def _image(scene, obj, kind="atlas"):
+    return node_groups.data_image(scene, obj, kind)
 
 
 def _rgb_image(scene, depsgraph, obj):
     """The transmittance image if the volume's absorption is coloured (created here, in setup,
     never in a handler); removes a stale one when it is grey now."""
     if volume_update.is_coloured(scene, depsgraph, obj):
-        return _image(obj, volume_update.RGB_IMAGE)
-    old = bpy.data.images.get(names.per_volume(volume_update.RGB_IMAGE, obj.name))
-    if old is not None and names.tagged(old):
+        return _image(scene, obj, volume_update.RGB_IMAGE)
+    old = state.part(bpy.data.images, scene, state.identity(obj), volume_update.RGB_IMAGE)
+    if old is not None:
         bpy.data.images.remove(old)
     return None
 
 
 def _hull(scene, obj, sampler):
+    vid = state.identity(obj, create=True)
     name = names.per_volume("hull", obj.name)
-    mesh = bpy.data.meshes.get(name)
+    mesh = state.part(bpy.data.meshes, scene, vid, "hull")
     if mesh is None:
-        mesh = names.tag(bpy.data.meshes.new(name))
+        mesh = state.own(bpy.data.meshes.new(name), scene, vid, "hull")
         mesh.from_pydata([(0.0, 0.0, 0.0)] * 8, [], camera_math.HULL_FACES)
         mesh.attributes.new(node_groups.HULL_INDEX_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
-    mat = bpy.data.materials.get(name)
+    mat = state.part(bpy.data.materials, scene, vid, "hull")
     if mat is None:
-        mat = names.tag(bpy.data.materials.new(name))
+        mat = state.own(bpy.data.materials.new(name), scene, vid, "hull")
     if not mat.use_nodes:  # always on in Blender 5, needed on 4.2
         mat.use_nodes = True
     variant = "rgb" if node_groups.RGB_OUTPUT in sampler.interface.items_tree else ""
@@ -59,11 +64,12 @@ def _hull(scene, obj, sampler):
     mat.show_transparent_back = True
     if not mesh.materials:
         mesh.materials.append(mat)
-    hull = bpy.data.objects.get(name)
+    hull = state.part(bpy.data.objects, scene, vid, "hull")
     if hull is None:
-        hull = names.tag(bpy.data.objects.new(name, mesh))
+        hull = state.own(bpy.data.objects.new(name, mesh), scene, vid, "hull")
     hull[names.SOURCE_KEY] = obj.name
-    hull.parent = obj
+    if hull.parent != obj:
+        hull.parent = obj
     hull.matrix_parent_inverse.identity()
     hull.hide_select = True
     coll = _collection(scene)
@@ -112,6 +118,10 @@ def _record_stats(scene, stats):
     s.voxels_total = sum(x["total"] for x in stats)
 
 
+def _name(hull):
+    return hull.get(names.SOURCE_KEY, hull.name)
+
+
 def failure(name, e, setup=True):
     """The report for an exception out of one volume's build: ours name the object already; any
     other is a defect, named with its type, its traceback on the console. Set Up leaves a failed
@@ -130,13 +140,8 @@ def _abandon(scene, depsgraph, group, hidden):
     """A group failed during Set Up: nothing of it is left half-made. Its composite comes off the
     meshes, its datablocks go, and its volumes' materials are shown to Eevee again (Eevee's own
     volumetrics draw them) unless another volume still renders with the same material."""
-    composite = bpy.data.node_groups.get(names.per_volume("composite", group[0].name))
-    if composite is not None:
-        for mat in bpy.data.materials:
-            wrap_materials.detach(mat, composite)
-    for member in group:
-        _remove_volume(member.name)
-        _remove_slices(member.name)
+    for member in group:        # (the composite comes off the meshes there)
+        _remove_volume(scene, state.identity(member))
     others = {volume_update.volume_material(o, depsgraph) for o in candidate_volumes(scene) if o not in group}
     for member in group:
         mat = volume_update.volume_material(member, depsgraph)
@@ -148,10 +153,11 @@ def _abandon(scene, depsgraph, group, hidden):
             wrap_materials.unwrap(mat)
 
 
-def _drop_empty_collection():
-    coll = bpy.data.collections.get(names.COLLECTION)
-    if coll is not None and names.tagged(coll) and not coll.objects and not coll.children:
-        bpy.data.collections.remove(coll)
+def _drop_empty_collection(scene):
+    sid = state.identity(scene)
+    for coll in [c for c in scene.collection.children if names.is_part(c, sid, None, "collection")]:
+        if not coll.objects and not coll.children:
+            bpy.data.collections.remove(coll)
 
 
 def setup(scene, depsgraph):
@@ -161,36 +167,41 @@ def setup(scene, depsgraph):
     why = volume_update.camera_problem(scene)
     if why:
         return [("ERROR", f"{why}: nothing set up")]
+    state.identity(scene, create=True)
+    reports.extend(("WARNING", m) for m in _replace_legacy())
+    reports.extend(("WARNING", m) for m in _tidy(scene))
     volumes = candidate_volumes(scene)
+    state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"])
+    copies = state.of_scene(scene).copies
+    for v in volumes:
+        orig = copies.pop(state.identity(v, create=True), None)
+        if orig is not None:
+            reports.append(("WARNING", f"{v.name}: a copy of the set-up volume '{orig}': given a ray-volume "
+                                       "of its own"))
     if not volumes:
-        return [("WARNING", "no visible Volume object in the scene")]
+        if not hulls(scene):
+            scene.rayvolume.is_setup = False
+        return reports + [("WARNING", "no visible Volume object in the scene")]
     stats = []
-    slices = scene.rayvolume.overlap_method == "SLICES"
-    # Overlapping volumes share one joint ray-volume, named after the group's first member
-    # (SLICES: the first member, the host, keeps its own; the others are drawn as slices in it).
-    plan = joint_volumes.plan(scene, depsgraph, volumes)
-    _drop_stale(scene, {g[0].name for g in plan}, {v.name for g in plan for v in g[1:]} if slices else set())
+    method = overlap_methods.chosen(scene)
+    # Overlapping volumes: a group per overlap_methods' method, its anchor first (JOINT: one joint
+    # ray-volume named after it; SLICES: the anchor, the host, keeps its own, the others are slices).
+    plan = overlap_methods.plan(scene, depsgraph, volumes)
+    _drop_stale(scene, {state.identity(g[0]) for g in plan},
+                {state.identity(v) for g in plan for v in g[1:]} if method.key == "SLICES" else set())
     for group in plan:
         obj = group[0]
-        guests = group[1:] if slices else []
         hidden = []
         try:
-            image = _image(obj)
+            image = _image(scene, obj)
             # Coloured absorption: a second atlas, same layout, with RGB transmittance.
             image_rgb = _rgb_image(scene, depsgraph, obj)
-            sampler = node_groups.sampler_group(obj, image, image_rgb)
-            composite = node_groups.composite_group(obj, sampler)
+            sampler = node_groups.sampler_group(scene, obj, image, image_rgb)
+            composite = node_groups.composite_group(scene, obj, sampler)
             hull = _hull(scene, obj, sampler)
-            joint_volumes.mark_hull(hull, [obj] if slices else group)
-            volume_slices.mark_guests(hull, guests)
-            if len(group) > 1 and not slices:
-                st = joint_volumes.update(scene, depsgraph, group, hull, image, sampler, force=True)
-            else:
-                st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=True)
-            guest_stats = []
-            for g in guests:
-                volume_slices.setup(scene, obj, g, sampler, _collection(scene))
-                guest_stats.append(volume_slices.update(scene, depsgraph, obj, g, force=True))
+            method.mark(hull, group)
+            method.make(scene, group, sampler, _collection(scene))
+            st, *guest_stats = method.build(scene, depsgraph, group, hull, image, sampler, force=True)
             for member in group:
                 mat = volume_update.volume_material(member, depsgraph)
                 if wrap_materials.hide_from_eevee(mat) is not None:
@@ -211,138 +222,239 @@ def setup(scene, depsgraph):
         scene.rayvolume.is_setup = True
         _record_stats(scene, stats)
     elif not hulls(scene):
-        _drop_empty_collection()
+        scene.rayvolume.is_setup = False
+        _drop_empty_collection(scene)
     return reports
 
 
-def _parts(volume_name):
-    for kind, coll in (("hull", bpy.data.objects), ("hull", bpy.data.meshes), ("hull", bpy.data.materials),
-                       ("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
-                       ("composite", bpy.data.node_groups), ("sampler", bpy.data.node_groups),
-                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images),
-                       ("atlas", bpy.data.images), (volume_update.RGB_IMAGE, bpy.data.images)):
-        db = coll.get(names.per_volume(kind, volume_name))
-        if db is not None and names.tagged(db):
-            yield coll, db
+PART_COLLECTIONS = ("objects", "meshes", "materials", "node_groups", "images")
 
 
-def _remove_slices(volume_name):
-    for kind, coll in (("slices", bpy.data.objects), ("slices", bpy.data.meshes), ("slices", bpy.data.materials),
-                       ("medium_sampler", bpy.data.node_groups), ("medium", bpy.data.images)):
-        db = coll.get(names.per_volume(kind, volume_name))
-        if db is not None and names.tagged(db):
-            coll.remove(db)
-    volume_slices.forget(volume_name)
+def _parts(scene, volume_id):
+    """Every datablock the add-on made for this scene's volume (hull, slices, groups, images)."""
+    sid = state.identity(scene)
+    for attr in PART_COLLECTIONS:
+        coll = getattr(bpy.data, attr)
+        for db in coll:
+            if names.tagged(db) and db.get(names.SCENE_KEY) == sid and db.get(names.VOLUME_KEY) == volume_id:
+                yield coll, db
+
+
+SLICE_KINDS = ("slices", "medium_sampler", "medium")
+
+
+def _remove_slices(scene, volume_id):
+    for coll, db in [(c, d) for c, d in _parts(scene, volume_id) if d.get(names.KIND_KEY) in SLICE_KINDS]:
+        coll.remove(db)
+    vs = state.of_scene(scene).volumes.get(volume_id)
+    if vs is not None:
+        vs.slice_key = vs.medium_key = None
 
 
 def _drop_stale(scene, anchors, guests):
     """Set Up again after the groups or the overlap method changed: remove the hulls of volumes
     that are no longer a group's anchor (their meshes unwrapped first, so that they are wrapped
-    again with the right composite) and the slices of volumes that are no longer guests."""
+    again with the right composite) and the slices of volumes that are no longer guests (ids)."""
     for hull in hulls(scene):
-        src = hull[names.SOURCE_KEY]
-        if src in anchors:
-            continue
-        composite = bpy.data.node_groups.get(names.per_volume("composite", src))
+        if hull.get(names.VOLUME_KEY) not in anchors:
+            _remove_volume(scene, hull.get(names.VOLUME_KEY))
+    for o in [o for o in scene.objects if names.tagged(o) and o.get(names.KIND_KEY) == "slices"]:
+        if o.get(names.VOLUME_KEY) not in guests:
+            _remove_slices(scene, o.get(names.VOLUME_KEY))
+
+
+def _remove_volume(scene, volume_id):
+    """Everything of one volume in this scene: its composite out of the meshes' materials, its
+    datablocks, its meshes' maps, its state (the one place a volume is forgotten)."""
+    composite = state.part(bpy.data.node_groups, scene, volume_id, "composite")
+    if composite is not None:
         for mat in bpy.data.materials:
-            if composite is not None:
-                wrap_materials.detach(mat, composite)
-        _remove_volume(src)
-    for o in [o for o in bpy.data.objects if names.tagged(o) and volume_slices.GUEST_KEY in o]:
-        if o[volume_slices.GUEST_KEY] not in guests:
-            _remove_slices(o[volume_slices.GUEST_KEY])
-
-
-def _remove_volume(volume_name):
-    for coll, db in list(_parts(volume_name)):
+            wrap_materials.detach(mat, composite)
+    for coll, db in list(_parts(scene, volume_id)):
         coll.remove(db)
-    volume_update.forget(volume_name)
-    joint_volumes.forget(volume_name)
-    volume_slices.forget(volume_name)
+    if volume_id is not None:
+        mesh_index.clear(scene.objects, [volume_id])
+    state.forget(scene, volume_id)
+
+
+def _volume_materials_in_use():
+    """The volume materials of the volumes that still have a ray-volume, in any scene."""
+    used = set()
+    for sc in bpy.data.scenes:
+        by_id = state.volumes_by_id(sc)
+        for hull in hulls(sc):
+            ids = [hull.get(names.VOLUME_KEY)]
+            ids += joint_volumes.member_ids(hull) + volume_slices.guest_ids(hull)
+            for v in ids:
+                o = by_id.get(v)
+                if o is None:
+                    continue
+                used.update(s.material for s in o.material_slots if s.material is not None)
+                used.update(m for m in getattr(o.data, "materials", ()) if m is not None)
+    return used
+
+
+def _restore_volume_materials():
+    """Volume materials hidden from Eevee whose volumes have no ray-volume any more: restored."""
+    used = _volume_materials_in_use()
+    for mat in bpy.data.materials:
+        if wrap_materials.is_hidden_volume(mat) and mat not in used:
+            wrap_materials.unwrap(mat)
+
+
+def _tidy(scene):
+    """The parts of volumes that left the scene (deleted, unlinked) are removed. -> messages."""
+    by_id = state.volumes_by_id(scene)
+    out = []
+    for hull in hulls(scene):
+        vid = hull.get(names.VOLUME_KEY)
+        if vid not in by_id:
+            out.append(f"'{_name(hull)}' is no longer in scene '{scene.name}': its ray-volume (hull, images, "
+                       "composites in the meshes' materials) was removed")
+            _remove_volume(scene, vid)
+    for o in [o for o in scene.objects if names.tagged(o) and o.get(names.KIND_KEY) == "slices"]:
+        if o.get(names.VOLUME_KEY) not in by_id:
+            out.append(f"'{o.get(volume_slices.GUEST_KEY, o.name)}' is no longer in scene '{scene.name}': "
+                       "its slices were removed")
+            _remove_volume(scene, o.get(names.VOLUME_KEY))
+    if out:
+        _restore_volume_materials()
+    return out
+
+
+def _replace_legacy():
+    """Datablocks made by a version before state.py (tagged, with no scene id: found by name, one
+    collection for the whole file) are removed, their composites taken out of the materials, so
+    that Set Up makes this version's. -> messages."""
+    old = [(coll, db) for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
+                                   bpy.data.images, bpy.data.collections)
+           for db in coll if names.tagged(db) and names.SCENE_KEY not in db and db.name.startswith(names.PREFIX)
+           and not db.name.startswith(names.PREFIX + "compare")]
+    if not old:
+        return []
+    for _, g in old:
+        if isinstance(g, bpy.types.NodeTree):
+            for mat in bpy.data.materials:
+                wrap_materials.detach(mat, g)
+    for coll, db in old:
+        coll.remove(db)
+    return [f"{len(old)} datablocks made by an older version of the add-on were replaced"]
 
 
 def hulls(scene):
     return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
 
 
-def _note_errors(errors):
-    """Handler errors: shown in the panel (last_errors); printed once, not again every frame."""
-    if errors != last_errors:
+def _note_errors(ss, errors):
+    """Handler errors: shown in the panel (errors(scene)); printed once, not again every frame."""
+    if errors != ss.errors:
         for e in errors:
-            if e not in last_errors:
+            if e not in ss.errors:
                 print("rayvolume:", e)
-    last_errors[:] = errors
+    ss.errors[:] = errors
 
 
-def refresh(scene, depsgraph, force=False):
+def refresh(scene, depsgraph, force=False, tidy=False):
     """Handler work: rebuild the volumes whose inputs changed. -> number rebuilt. Never raises for
-    one volume's problem: it is reported (last_errors) and the other volumes carry on."""
+    one volume's problem: it is reported (errors(scene)) and the other volumes carry on. tidy
+    (frame changes outside renders): also remove the parts of volumes that left the scene."""
     stats = []
     errors = []
+    ss = state.of_scene(scene)
     found = hulls(scene)
     why = volume_update.camera_problem(scene) if found else None
     if why:        # one report for the scene, not one per volume
-        _note_errors([why])
+        _note_errors(ss, [why])
         return 0
+    for copy, orig in state.dedupe(scene, [o for o in scene.objects if o.type == "VOLUME"]):
+        errors.append(f"{copy.name}: a copy of the set-up volume '{orig.name}', given an identity of its own; "
+                      "run Set Up to give it its ray-volume (until then Eevee does not show it)")
+    if tidy:
+        errors.extend(_tidy(scene))
+        found = hulls(scene)
+    by_id = state.volumes_by_id(scene)
     for hull in found:
-        src = hull[names.SOURCE_KEY]
+        src = _name(hull)
+        more = []
         try:
-            st, more = _refresh_one(scene, depsgraph, hull, force)
+            built = _refresh_one(scene, depsgraph, hull, by_id, force, errors, more)
         except Exception as e:  # noqa: BLE001
             errors.append(failure(src, e, setup=False))
             continue
-        stats.extend(x for x in [st] if x is not None)
-        for x in more:
-            if isinstance(x, Exception):
-                errors.append(failure(src, x, setup=False))
-            elif x is not None:
-                stats.append(x)
+        stats.extend(st for st in built if st is not None)
+        errors.extend(failure(src, e, setup=False) for e in more)
     if errors or stats:
-        _note_errors(errors)
+        _note_errors(ss, errors)
     if stats:
         _record_stats(scene, stats)
     return len(stats)
 
 
-def _refresh_one(scene, depsgraph, hull, force):
-    """-> (the volume's or group's stats or None, [each guest's stats, None or exception])."""
-    src = hull[names.SOURCE_KEY]
-    obj = scene.objects.get(src)
-    image = bpy.data.images.get(names.per_volume("atlas", src))
-    sampler = bpy.data.node_groups.get(names.per_volume("sampler", src))
-    if obj is None or image is None or sampler is None:
-        return None, []
-    members = joint_volumes.members_of(scene, hull)
-    if members == []:       # a member of the joint group is gone: Set Up again regroups
-        return None, []
-    if members:
-        st = joint_volumes.update(scene, depsgraph, members, hull, image, sampler, force=force)
-    else:
-        st = volume_update.update(scene, depsgraph, obj, hull, image, sampler, force=force)
-    more = []
-    for g in volume_slices.guests_of(scene, hull):     # after the host: they read its last build
-        try:
-            more.append(volume_slices.update(scene, depsgraph, obj, g, force=force))
-        except Exception as e:  # noqa: BLE001
-            more.append(e)
+def _refresh_one(scene, depsgraph, hull, by_id, force, errors, more):
+    """-> [the volume's or group's stats, each guest's] (None where unchanged); a guest's exception
+    goes into `more`, a report into `errors`."""
+    vid = hull.get(names.VOLUME_KEY)
+    obj = by_id.get(vid)
+    if obj is None:
+        errors.append(f"'{_name(hull)}' is no longer in the scene: its ray-volume is removed at the next "
+                      "frame change or Set Up")
+        return []
+    if hull.get(names.SOURCE_KEY) != obj.name:
+        hull[names.SOURCE_KEY] = obj.name      # renamed: shown by that name
+    image = state.part(bpy.data.images, scene, vid, "atlas")
+    sampler = state.part(bpy.data.node_groups, scene, vid, "sampler")
+    if image is None or sampler is None:
+        return []
+    method, group, gone = overlap_methods.group_of(scene, hull, obj, by_id)
+    if gone:            # members that left the scene: the group goes on without them
+        method.mark(hull, group)
+        errors.append(f"{obj.name}: {gone} volume(s) of its overlap group left the scene; drawn without "
+                      "them (run Set Up to regroup)")
+    built = method.build(scene, depsgraph, group, hull, image, sampler, force=force, errors=more)
     # Meshes that moved relative to the volume (no rebuild needed): their own maps only.
-    mesh_index.update(scene, depsgraph, obj, bpy.data.node_groups.get(names.per_volume("composite", src)))
-    return st, more
+    mesh_index.update(scene, depsgraph, obj, state.part(bpy.data.node_groups, scene, vid, "composite"))
+    return built
+
+
+def _mine(db, sid, alone):
+    """Whether Remove in the scene `sid` deletes this tagged datablock: its own, or an untagged-
+    by-scene one (made by an older version, or bake's actions) when no other scene is set up."""
+    if not names.tagged(db):
+        return False
+    owner = db.get(names.SCENE_KEY)
+    return owner == sid or (owner is None and alone)
 
 
 def remove(scene):
-    """Restore the scene exactly: unwrap materials, delete everything tagged as ours."""
+    """Restore the scene exactly: unwrap materials, delete everything tagged as this scene's.
+    Other set-up scenes of the file keep their datablocks and wrapped materials."""
+    sid = state.identity(scene)
+    others = state.scenes_setup_besides(scene)
+    alone = not others
+    composites = [g for g in bpy.data.node_groups if _mine(g, sid, alone) and g.get(names.KIND_KEY) == "composite"]
     for mat in bpy.data.materials:
-        if wrap_materials.is_wrapped(mat):
+        if alone and wrap_materials.is_wrapped(mat):
             wrap_materials.unwrap(mat)
-    mesh_index.clear(bpy.data.objects)
+            continue
+        for g in composites:
+            wrap_materials.detach(mat, g)
+    ids = {db.get(names.VOLUME_KEY) for attr in PART_COLLECTIONS for db in getattr(bpy.data, attr)
+           if _mine(db, sid, alone)} - {None}
+    mesh_index.clear(bpy.data.objects, None if alone else ids)
     for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
-                 bpy.data.images, bpy.data.collections, bpy.data.actions):
-        for db in [d for d in coll if names.tagged(d)]:
+                 bpy.data.images, bpy.data.collections):
+        for db in [d for d in coll if _mine(d, sid, alone)]:
             coll.remove(db)
+    for act in [a for a in bpy.data.actions if names.tagged(a) and (a.users == 0 or _mine(a, sid, alone))]:
+        bpy.data.actions.remove(act)
     if scene.rayvolume.is_setup:
         scene.rayvolume.is_setup = False
-    volume_update.forget()
-    joint_volumes.forget()
-    volume_slices.forget()
-    last_errors.clear()
+    if not alone:
+        _restore_volume_materials()
+    state.forget(scene)
+    in_use = {state.identity(o) for s in others for o in s.objects}
+    for o in scene.objects:
+        if o.type == "VOLUME" and names.ID_KEY in o and state.identity(o) not in in_use:
+            del o[names.ID_KEY]
+    if names.ID_KEY in scene:
+        del scene[names.ID_KEY]

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 
 import scenes as S
-from addon.blender import handlers, names, scene_setup
-from addon.blender.build import volume_update
+from addon.blender import handlers, names, scene_setup, state
 
 
 def _setup():
@@ -47,13 +46,13 @@ def test_camera_set_to_a_mesh_is_reported_in_the_handler(addon_on, tmp_path):
     scene = bpy.context.scene
     bpy.ops.mesh.primitive_cube_add(size=0.2, location=(5, 5, 5))
     scene.camera = bpy.context.object          # Blender allows any object as the scene camera
-    before = volume_update.build_count
+    before = state.of_scene(bpy.context.scene).build_count
     for f in (2, 3):
         scene.frame_current = f
         handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())   # must not raise
-    assert volume_update.build_count == before
-    errs = [e for e in scene_setup.last_errors if "Cube" in e and "camera" in e]
-    assert len(errs) == 1, scene_setup.last_errors
+    assert state.of_scene(bpy.context.scene).build_count == before
+    errs = [e for e in scene_setup.errors(bpy.context.scene) if "Cube" in e and "camera" in e]
+    assert len(errs) == 1, scene_setup.errors(bpy.context.scene)
     # Set Up refuses too, with the same reason, and changes nothing; so does Compare with Cycles.
     reports = _setup()
     assert any("Cube" in m and "not a camera" in m for m in _errors(reports)), reports
@@ -77,10 +76,10 @@ def test_volume_scaled_to_zero(addon_on, tmp_path):
     assert _parts_of("Flat")
     flat.scale = (0.0, 1.0, 1.0)
     scene = bpy.context.scene
-    scene_setup.last_errors.clear()
+    scene_setup.errors(bpy.context.scene).clear()
     scene.frame_current = 2
     handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())
-    assert any("Flat" in e and "scale" in e for e in scene_setup.last_errors), scene_setup.last_errors
+    assert any("Flat" in e and "scale" in e for e in scene_setup.errors(bpy.context.scene)), scene_setup.errors(bpy.context.scene)
 
 
 def test_infinite_and_nan_voxels(addon_on, tmp_path):
@@ -296,7 +295,7 @@ def test_every_bad_case_at_once_good_volume_still_renders(addon_on, tmp_path, ca
         handlers.on_frame_change(scene, bpy.context.evaluated_depsgraph_get())   # must not raise either
     err = capfd.readouterr().err
     assert "Traceback" not in err, err
-    assert any("Later" in e for e in scene_setup.last_errors), scene_setup.last_errors
+    assert any("Later" in e for e in scene_setup.errors(bpy.context.scene)), scene_setup.errors(bpy.context.scene)
     together = S.psnr(S.render_exr(scene, tmp_path / "together.exr"), ref)
     print(f"\n[every bad case] PSNR vs Cycles: good volume alone {alone:.2f} dB, with every bad case {together:.2f} dB")
     assert alone >= 38.0

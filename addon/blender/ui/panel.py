@@ -27,7 +27,7 @@ class RAYVOLUME_PT_main(_RenderTab, bpy.types.Panel):
         row.operator("rayvolume.setup", text="Set Up")
         row.operator("rayvolume.remove", text="Remove")
         col.prop(s, "enabled")
-        for e in scene_setup.last_errors:
+        for e in scene_setup.errors(context.scene):
             col.label(text=e, icon="ERROR")
 
 
