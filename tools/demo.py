@@ -212,13 +212,22 @@ def main(argv):
         log(f"{k.replace('_psnr_db', '')} vs Cycles: PSNR {v:.2f} dB (linear EXR, peak 1.0)")
 
     summary = {"blend": args.blend.name, "frames": frames, "size": list(args.size), "compare_frame": compare,
+               "quality": scene.rayvolume.quality,
                "interpolation": scene.rayvolume.interpolation, "subgrid": scene.rayvolume.subgrid,
+               "choices": _choices(scene),
                "cycles_samples": args.cycles_samples, "cycles_volume": "biased, step rate 0.25",
                "animation_seconds": round(t_anim, 1), "total_seconds": round(time.time() - t0, 1),
                **{k: round(v, 2) for k, v in figures.items()}}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(f"done in {summary['total_seconds']} s; outputs in {out}")
     return summary
+
+
+def _choices(scene):
+    """What each volume's last build used (Quality = Auto decides per volume and frame)."""
+    from addon.blender import state
+    return {vs.name: vs.choice.reason for vs in state.of_scene(scene, create=False).volumes.values()
+            if vs.choice is not None}
 
 
 if __name__ == "__main__":

@@ -16,6 +16,26 @@ def _subgrid_ok(self, context):
         self.subgrid = 3
 
 
+def _custom(self, context):
+    # Setting a method by hand (the Custom fields, or a script) means Quality = Custom.
+    if getattr(self, "quality", "CUSTOM") != "CUSTOM":
+        self.quality = "CUSTOM"
+
+
+def _custom_subgrid(self, context):
+    _subgrid_ok(self, context)
+    _custom(self, context)
+
+
+QUALITIES = [
+    ("AUTO", "Auto", "Per volume and frame, the method, sub-grid and resolution its medium and view need "
+                     "for the Target Error (docs/quality.md)"),
+    ("DRAFT", "Draft", "Linear, sub-grid 1: the fastest"),
+    ("FINAL", "Final", "Cubic, sub-grid 3: the most accurate, about 18x Draft's time"),
+    ("CUSTOM", "Custom", "The interpolation, sub-grid and resolution scale below"),
+]
+
+
 class RV_PG_volume_settings(bpy.types.PropertyGroup):
     """Ray-volume settings of one Volume object"""
     use_override: BoolProperty(name="Override Scene Settings", default=False,
@@ -40,14 +60,20 @@ class RV_PG_scene_settings(bpy.types.PropertyGroup):
                           description="Rebuild the ray-volumes when the camera, frame or material changes")
     is_setup: BoolProperty(name="Set Up", default=False, options={"HIDDEN"},
                            description="Set Up has run in this scene (Remove clears it)")
+    quality: EnumProperty(name="Quality", items=QUALITIES, default="AUTO",
+                          description="How each volume's ray-volume is built")
+    target_error: FloatProperty(name="Target Error", min=1e-4, max=0.5, soft_min=1e-3, soft_max=0.1, default=0.01,
+                                precision=4, step=0.1,
+                                description="Auto: the relative error of the fog's colour aimed at; smaller is more "
+                                            "accurate and slower")
     # Default cubic: on oblique views plain linear blurs light enough to lose to Eevee's own
     # volumetrics (36.2 vs 37.9 dB on the cloud test scene; cubic 46.8 dB, cubic + sub-grid 58.6 dB).
-    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC",
+    interpolation: EnumProperty(name="Interpolation", items=INTERPOLATIONS, default="CUBIC", update=_custom,
                                 description="How each shell of the wavefront reads the one before it")
-    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_subgrid_ok,
+    subgrid: IntProperty(name="Sub-grid", min=1, max=3, default=1, update=_custom_subgrid,
                          description="1, or 3 for the paper's 3x denser shell lattice (slower, most accurate)")
     resolution_scale: FloatProperty(
-        name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0, default=1.0,
+        name="Resolution Scale", min=0.1, max=4.0, soft_min=0.25, soft_max=3.0, default=1.0, update=_custom,
         description=SCALE_HELP)
     use_culling: BoolProperty(name="Cull to View", default=True,
                               description="Build only the part of the volume inside the camera's view")
@@ -104,18 +130,17 @@ def unregister():
         bpy.utils.unregister_class(c)
 
 
-def effective(scene, obj):
-    """(interpolation 'linear'|'cubic', subgrid, enabled) for one volume."""
-    s = scene.rayvolume
-    o = obj.rayvolume
-    src = o if o.use_override else s
-    return src.interpolation.lower(), (3 if src.subgrid >= 2 else 1), o.enabled
-
-
-def effective_scale(scene, obj):
-    """Resolution scale for one volume (its override, else the scene's)."""
-    o = obj.rayvolume
-    return round(float((o if o.use_override else scene.rayvolume).resolution_scale), 4)
+def method_key(scene, obj):
+    """What fixes one volume's method before its medium is read: its override's fields, the fixed
+    quality's, or ("AUTO", target error), whose choice follows from the rest of the inputs."""
+    s, o = scene.rayvolume, obj.rayvolume
+    if o.use_override:
+        return ("override", o.interpolation, int(o.subgrid), round(float(o.resolution_scale), 4))
+    if s.quality == "CUSTOM":
+        return ("custom", s.interpolation, int(s.subgrid), round(float(s.resolution_scale), 4))
+    if s.quality == "AUTO":
+        return ("AUTO", round(float(s.target_error), 6))
+    return (s.quality,)
 
 
 def memory_budget(scene):

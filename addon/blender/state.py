@@ -34,6 +34,8 @@ class VolumeState:
         self.a2o = None             # array index -> object 4x4 of the last build (mesh maps, slices)
         self.shape = None           # grid shape of the last build (slices read their host's)
         self.last_stats = None      # stats dict of the last build
+        self.quality = {}           # Quality = Auto's cache (the medium's statistics and their key)
+        self.choice = None          # quality.Choice of the last build (the panel shows its reason)
         # joint_volumes (on the group's anchor)
         self.joint_cache = None     # (media key, JointFrame, extinction, emission)
         # lights_update

@@ -33,9 +33,9 @@ ERROR_MODEL = {
 }
 DEFAULT_TARGET_ERROR = 0.01     # C relative RMSE the default aims at
 MIN_JUMP = 0.01                 # below this a medium counts as this smooth (the model's range)
-# Finer than the grid only where the sharpest method still misses the target and a voxel covers
-# this many pixels or more (its error is then visible within the voxel's footprint).
-FINE_PIXELS_PER_VOXEL = 4.0
+# Finer than the grid (Resolution Scale 2: the same trilinear medium on a lattice twice as fine,
+# halving the jump between neighbours) only where the grid then stays this small: it costs 8x.
+MAX_FINE_VOXELS = 1 << 21
 # Resolution scales Auto uses: a few steps, so that a camera moving a little does not resample.
 SCALE_STEPS = (0.25, 0.35, 0.5, 0.7, 1.0)
 
@@ -124,31 +124,39 @@ def predicted_error(method, jump, eye_inside):
     return a * max(float(jump), MIN_JUMP) ** b
 
 
-def choose(medium, ppv, eye_inside, target_error=DEFAULT_TARGET_ERROR):
-    """-> Choice for one volume in one frame: the cheapest method whose predicted error meets
-    target_error, else the most accurate one.
+def choose(medium, ppv, eye_inside, target_error=DEFAULT_TARGET_ERROR, voxels=None):
+    """-> Choice for one volume in one frame: the cheapest method and resolution whose predicted
+    error meets target_error, else the most accurate within reach.
 
     medium: Medium (medium_stats); ppv: pixels per voxel at the volume's nearest visible part;
     eye_inside: the camera is inside the volume's box; target_error: the C relative error aimed
-    at (smaller: more accurate and slower)."""
+    at (smaller: more accurate and slower); voxels: the grid's voxel count (a finer lattice is
+    considered only when given and small enough)."""
     if isinstance(target_error, bool) or not isinstance(target_error, (int, float)) \
             or not np.isfinite(target_error) or target_error <= 0:
         raise ValueError(f"target_error: must be a positive number, got {target_error!r}")
-    scale, why_scale = 1.0, ""
+    base, why_scale = 1.0, ""
     if ppv < 0.5:
-        scale = _coarser_scale(ppv)
-        why_scale = f", resolution {scale:g} (a voxel covers {ppv:.2f} px)"
+        base = _coarser_scale(ppv)
+        why_scale = f", resolution {base:g} (a voxel covers {ppv:.2f} px)"
     if medium.empty:
-        return Choice("linear", 1, scale, "empty medium: linear" + why_scale)
-    by_cost = sorted(ERROR_MODEL, key=lambda m: ERROR_MODEL[m][0])
-    meets = [m for m in by_cost if predicted_error(m, medium.jump, eye_inside) <= target_error]
-    method = meets[0] if meets else by_cost[-1]
-    err = predicted_error(method, medium.jump, eye_inside)
-    if not meets and ppv >= FINE_PIXELS_PER_VOXEL:
-        scale, why_scale = 2.0, f", resolution 2 (a voxel covers {ppv:.1f} px)"
+        return Choice("linear", 1, base, "empty medium: linear" + why_scale)
+    scales = [base]
+    if base == 1.0 and voxels is not None and voxels * 8 <= MAX_FINE_VOXELS:
+        scales.append(2.0)
+
+    def error(c):
+        return predicted_error(c[0], min(medium.jump / c[1], 1.0), eye_inside)
+
+    candidates = sorted(((m, s) for m in ERROR_MODEL for s in scales),
+                        key=lambda c: (ERROR_MODEL[c[0]][0] * c[1] ** 3, -c[1]))
+    meets = [c for c in candidates if error(c) <= target_error]
+    method, scale = meets[0] if meets else min(candidates, key=error)
+    if scale == 2.0:
+        why_scale = ", resolution 2 (a lattice twice as fine)"
     where = "camera inside" if eye_inside else "seen from outside"
     name = {("linear", 1): "linear", ("cubic", 1): "cubic", ("cubic", 3): "cubic, sub-grid 3"}[method]
     verdict = "meets" if meets else "best reachable for"
     return Choice(method[0], method[1], scale,
-                  f"{name}: jump {medium.jump:.2f}, {where}, predicted error {err:.1e} {verdict} "
-                  f"target {target_error:g}{why_scale}")
+                  f"{name}: jump {medium.jump:.2f}, {where}, predicted error {error((method, scale)):.1e} "
+                  f"{verdict} target {target_error:g}{why_scale}")

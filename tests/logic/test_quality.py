@@ -54,13 +54,19 @@ def test_a_distant_small_volume_is_built_coarser_but_never_coarser_than_its_pixe
         assert s in quality.SCALE_STEPS and ppv / s <= 0.5 + 1e-9
 
 
-def test_a_sharp_medium_whose_voxels_cover_many_pixels_is_built_finer():
+def test_a_sharp_medium_out_of_every_method_s_reach_is_built_finer():
     box = np.zeros((N, N, N), np.float32)
     box[8:24, 8:24, 8:24] = 0.1
     med = quality.medium_stats(box, 1.0)
     assert med.jump > 0.5
-    assert quality.choose(med, ppv=8.0, eye_inside=False).resolution_scale == 2.0
-    assert quality.choose(med, ppv=1.0, eye_inside=False).resolution_scale == 1.0
+    fine = quality.choose(med, ppv=1.0, eye_inside=False, voxels=box.size)
+    assert (fine.subgrid, fine.resolution_scale) == (3, 2.0), fine.reason
+    # Not for a grid that would grow past the cap, nor when the voxel count is not known.
+    assert quality.choose(med, 1.0, False, voxels=quality.MAX_FINE_VOXELS).resolution_scale == 1.0
+    assert quality.choose(med, 1.0, False).resolution_scale == 1.0
+    # A smooth medium does not need it.
+    smooth = quality.medium_stats(_ball(soft=0.8, depth=0.01, n=256), 1.0)
+    assert quality.choose(smooth, 1.0, True, voxels=1000).resolution_scale == 1.0
 
 
 def test_target_error_moves_the_trade():

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from ...logic import camera_math, joint_grid, overlap, slices
-from . import volume_update
+from . import quality_choice, volume_update
 from .. import names, state
 
 # A group's joint cache (media key, JointFrame, extinction, emission) and its inputs key live in
@@ -115,8 +115,10 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
         vs.joint_cache = (media_key, jf, ext_j, emi_j)
     t_resample = time.perf_counter() - t1
     t_core0 = time.perf_counter()
-    color, trans, built = volume_update.build(scene, anchor, camera.evaluated_get(depsgraph),
-                                               ext_j, emi_j, jf.shape, jf.array_to_world)
+    cam = camera.evaluated_get(depsgraph)
+    choice = quality_choice.choose(scene, anchor, cam, jf.array_to_world, jf.shape, ext_j, media_key, vs.quality)
+    vs.choice = choice
+    color, trans, built = volume_update.build(scene, anchor, cam, ext_j, emi_j, jf.shape, jf.array_to_world, choice)
     t_core = time.perf_counter() - t_core0
     a2o = np.linalg.inv(camera_math.as_matrix(anchor.evaluated_get(depsgraph).matrix_world)) @ jf.array_to_world
     stats = volume_update.finish(scene, anchor, hull, image, sampler, color, trans, jf.shape, a2o, key)
@@ -125,5 +127,6 @@ def update(scene, depsgraph, members, hull, image, sampler, force=False):
                     f"{jf.coarsened:.2f}x to stay within {joint_grid.MAX_JOINT_VOXELS} voxels")
     stats.update(read=t_read + t_resample, resample=t_resample, core=t_core, built=built,
                  warnings=warn, members=[o.name for o in members],
-                 joint_bytes=int(ext_j.nbytes + emi_j.nbytes), total_time=time.perf_counter() - t0)
+                 joint_bytes=int(ext_j.nbytes + emi_j.nbytes), total_time=time.perf_counter() - t0,
+                 choice=choice.reason)
     return stats

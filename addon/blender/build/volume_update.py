@@ -13,7 +13,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ...logic import atlas, camera_math, core_call, frustum, material_eval, memory, resample
-from . import grids_read, lights_update, shadows
+from . import grids_read, lights_update, quality_choice, shadows
 from .. import props, state
 from ..shading import material_read, mesh_index, node_groups
 
@@ -71,14 +71,16 @@ def grid_data_key(obj, depsgraph):
 
 def inputs_key(scene, depsgraph, obj, camera, desc, data_key):
     cam = camera.evaluated_get(depsgraph)
-    interp, sub, _ = props.effective(scene, obj)
+    r = scene.render
     return (
         matrix_key(cam.matrix_world), cam.data.type, round(cam.data.clip_start, 9), round(cam.data.clip_end, 6),
         matrix_key(obj.evaluated_get(depsgraph).matrix_world),
         data_key,
         json.dumps(desc, sort_keys=True),
-        interp, sub, scene.rayvolume.threads, scene.rayvolume.use_culling, props.effective_scale(scene, obj),
+        props.method_key(scene, obj), scene.rayvolume.threads, scene.rayvolume.use_culling,
         tuple(round(float(x), 6) for v in cam.data.view_frame(scene=scene) for x in v),
+        # Auto's choice reads the image's size (a voxel's footprint in pixels)
+        (r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y),
     )
 
 
@@ -208,11 +210,12 @@ def _update_hull(hull, corners_object, corners_index):
     mesh.update()
 
 
-def build(scene, obj, cam, ext, emi, shape, a2w):
-    """The core call on the part of the grid the camera sees. -> (color, trans, voxels built)."""
+def build(scene, obj, cam, ext, emi, shape, a2w, choice):
+    """The core call on the part of the grid the camera sees, with the method of `choice`
+    (quality.Choice). -> (color, trans, voxels built)."""
     ortho = cam.data.type == "ORTHO"
     view = camera_math.view_in_index_space(a2w, cam.matrix_world, ortho)
-    interp, sub, _ = props.effective(scene, obj)
+    interp, sub = choice.interpolation, choice.subgrid
     box = ((0, 0, 0), tuple(n - 1 for n in shape))
     if scene.rayvolume.use_culling:
         a2cam = np.linalg.inv(camera_math.as_matrix(cam.matrix_world)) @ a2w
@@ -292,14 +295,17 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     # its grey, luminance value).
     a2o_full = camera_math.as_matrix(data["matrix_object"]) @ camera_math.translation(data["origin"])
     a2w_full = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o_full
-    interp, sub, _ = props.effective(scene, obj)
+    cam = camera.evaluated_get(depsgraph)
+    choice = quality_choice.choose(scene, obj, cam, a2w_full, data["shape"], ext, vs.grid_cache[0], vs.quality)
+    vs.choice = choice
+    interp, sub = choice.interpolation, choice.subgrid
     ext_light = ext if ext.ndim == 3 else np.ascontiguousarray(ext @ material_eval.LUMINANCE.astype(np.float32))
-    emi, lit = lights_update.in_scatter(scene, depsgraph, obj, camera.evaluated_get(depsgraph), desc, data,
+    emi, lit = lights_update.in_scatter(scene, depsgraph, obj, cam, desc, data,
                                         data_key, ext_light, emi, a2w_full, interp, sub, scene.rayvolume.threads)
     shadows.write(scene, obj, obj.evaluated_get(depsgraph).matrix_world, a2w_full)
     if lit:     # scattering is lit now, no longer "approximated as absorption"
         warn = [w for w in warn if material_eval.SCATTER_NOTE not in w]
-    scale = props.effective_scale(scene, obj)
+    scale = choice.resolution_scale
     check_budget(scene, obj, resample.new_shape(tuple(data["shape"]), scale), rgb=image_rgb is not None,
                  scale=scale)
     shape, ext, emi, new_to_old = _scaled(vs, obj, data["shape"], ext, emi, scale)
@@ -307,12 +313,13 @@ def update(scene, depsgraph, obj, hull, image, sampler, force=False):
     t0 = time.perf_counter()
     a2o = a2o_full @ new_to_old
     a2w = camera_math.as_matrix(obj.evaluated_get(depsgraph).matrix_world) @ a2o
-    color, trans, built = build(scene, obj, camera.evaluated_get(depsgraph), ext, emi, shape, a2w)
+    color, trans, built = build(scene, obj, cam, ext, emi, shape, a2w, choice)
     t_core = time.perf_counter() - t0
 
     stats = finish(scene, obj, hull, image, sampler, color, trans, shape, a2o, key,
                    depsgraph=depsgraph, image_rgb=image_rgb)
-    stats.update(read=t_read, core=t_core, built=built, warnings=warn, total=int(np.prod(data["shape"])))
+    stats.update(read=t_read, core=t_core, built=built, warnings=warn, total=int(np.prod(data["shape"])),
+                 choice=choice.reason)
     return stats
 
 

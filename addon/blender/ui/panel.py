@@ -1,7 +1,7 @@
 """Properties editor panel (Render tab): settings, Setup / Bake / Remove, last build times."""
 import bpy
 
-from .. import names, scene_setup
+from .. import names, scene_setup, state
 
 
 class _RenderTab:
@@ -38,9 +38,15 @@ class RAYVOLUME_PT_quality(_RenderTab, bpy.types.Panel):
     def draw(self, context):
         s = context.scene.rayvolume
         col = _split(self.layout)
-        col.prop(s, "interpolation")
-        col.prop(s, "subgrid")
-        col.prop(s, "resolution_scale")
+        col.prop(s, "quality")
+        sub = col.column()
+        sub.active = s.quality == "AUTO"
+        sub.prop(s, "target_error")
+        sub = col.column()
+        sub.active = s.quality == "CUSTOM"     # shown greyed otherwise: what Custom would use
+        sub.prop(s, "interpolation")
+        sub.prop(s, "subgrid")
+        sub.prop(s, "resolution_scale")
         col.prop(s, "use_culling")
         col.prop(s, "threads")
         col.prop(s, "memory_budget")
@@ -86,6 +92,12 @@ class RAYVOLUME_PT_statistics(_RenderTab, bpy.types.Panel):
         col.label(text=f"Last build: reading {s.time_read * 1e3:.1f} ms, core {s.time_core * 1e3:.1f} ms, "
                        f"upload {s.time_upload * 1e3:.1f} ms")
         col.label(text=f"Voxels built: {s.voxels_built} of {s.voxels_total}")
+        # What each volume's last build used and why (Quality = Auto decides per volume and frame).
+        for vs in sorted(state.of_scene(context.scene, create=False).volumes.values(), key=lambda v: v.name):
+            if vs.choice is not None:
+                st = vs.last_stats or {}
+                ms = 1e3 * float(st.get("core", 0.0))
+                col.label(text=f"{vs.name}: {vs.choice.reason} ({ms:.0f} ms)", icon="VOLUME_DATA")
         row = col.row()
         row.operator("rayvolume.compare_cycles")
         if s.compare_psnr > 0.0:
