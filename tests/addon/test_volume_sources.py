@@ -96,16 +96,16 @@ def test_geometry_nodes_and_vdb_sources_render_like_cycles(addon_on, tmp_path):
     vdb = S.volume_object(path, name="VDB", material=mat, location=(2.5, 0, -2.5))
     _nodes_modifier(vdb, "VDBNodes", transformed, mat)
     S.camera((0.0, -22.0, 0.0), (0, 0, 0), lens=40)
-    # The Volume Cube's sharp field changes within a voxel's footprint on screen: its ray-volume
-    # is built on the twice finer lattice (docs/method.md, section 9 "Resolution").
-    cube.rayvolume.use_override = True
-    cube.rayvolume.interpolation, cube.rayvolume.subgrid, cube.rayvolume.resolution_scale = "CUBIC", 3, 2.0
     S.render_settings(scene, "CYCLES", W, H, samples=128)
     ref = S.render_exr(scene, tmp_path / "cycles.exr")
     S.render_settings(scene, "BLENDER_EEVEE", W, H)
     own = S.render_exr(scene, tmp_path / "own.exr")
-    scene.rayvolume.interpolation, scene.rayvolume.subgrid = "CUBIC", 3
+    # At the add-on's defaults (Quality = Auto): the Volume Cube's field is sharp for its grid, so
+    # Auto builds it with the sub-grid on a lattice twice as fine (docs/quality.md).
+    assert scene.rayvolume.quality == "AUTO"
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    from addon.blender import state
+    assert state.of_volume(scene, cube).choice.resolution_scale == 2.0
     rv = S.render_exr(scene, tmp_path / "rv.exr")
     p, p_own = S.psnr(rv, ref), S.psnr(own, ref)
     print(f"\n[volume sources] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
