@@ -13,12 +13,42 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["build", "build_exact", "cpu_count", "INTERPOLATIONS", "SUBGRIDS"]
+__all__ = ["build", "build_exact", "cpu_count", "last_build_stats", "INTERPOLATIONS", "SUBGRIDS",
+           "DEFAULT_TOLERANCE"]
 __version__ = "0.1.0"
 
 INTERPOLATIONS = ("linear", "cubic")
-SUBGRIDS = (1, 3)
+SUBGRIDS = (1, 3, "adaptive")
+# subgrid="adaptive": a shell is refined where its indicator (docs/method.md, section 5) reaches this
+DEFAULT_TOLERANCE = 0.01
 cpu_count = _core.cpu_count
+_last_stats = None
+
+
+def last_build_stats():
+    """What the last build() in this process did: a dict (see build's ``stats``), or None."""
+    return None if _last_stats is None else dict(_last_stats)
+
+
+def _tolerance(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"tolerance must be a number >= 0, not {type(value).__name__}")
+    value = float(value)
+    if math.isnan(value) or value < 0.0:
+        raise ValueError(f"tolerance must be a number >= 0, not {value}")
+    return min(value, 1.0e300)
+
+
+def _stats_dict(subgrid, counts):
+    """counts: per channel build (shells, refined shells, voxels, refined voxels) or None."""
+    if subgrid != "adaptive":
+        return {"subgrid": subgrid, "refined_fraction": 1.0 if subgrid == 3 else 0.0}
+    shells = sum(c[0] for c in counts)
+    rshells = sum(c[1] for c in counts)
+    voxels = sum(c[2] for c in counts)
+    rvoxels = sum(c[3] for c in counts)
+    return {"subgrid": "adaptive", "refined_fraction": rvoxels / voxels if voxels else 0.0,
+            "refined_voxels": rvoxels, "voxels": voxels, "refined_shells": rshells, "shells": shells}
 
 
 def _float32_array(value, name, ndim_options):
@@ -71,7 +101,8 @@ def _view(eye, direction):
 
 
 def _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
-         correction, clip_start, clip_end, exact, points=None):
+         correction, clip_start, clip_end, exact, points=None, tolerance=DEFAULT_TOLERANCE, stats=None,
+         force=None):
     extinction = _float32_array(extinction, "extinction", (3, 4))
     emission = _float32_array(emission, "emission", (4,))
     spatial = extinction.shape[:3]
@@ -85,8 +116,14 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
     matrix = _matrix(index_to_world)
     if interpolation not in INTERPOLATIONS:
         raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, not {interpolation!r}")
-    if isinstance(subgrid, bool) or subgrid not in SUBGRIDS:
-        raise ValueError(f"subgrid must be 1 or 3, not {subgrid!r}")
+    if isinstance(subgrid, bool) or not isinstance(subgrid, (int, float, str, np.integer)) or subgrid not in SUBGRIDS:
+        raise ValueError(f"subgrid must be 1, 3 or 'adaptive', not {subgrid!r}")
+    subgrid = subgrid if isinstance(subgrid, str) else int(subgrid)
+    tolerance = _tolerance(tolerance)
+    if stats is not None and not isinstance(stats, dict):
+        raise ValueError(f"stats must be a dict or None, not {type(stats).__name__}")
+    if force is not None:
+        force = bytes(np.asarray(force, dtype=np.uint8).reshape(-1))
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
         raise ValueError(f"threads must be an integer >= 0, not {threads!r}")
     clip_start = float(clip_start)
@@ -106,16 +143,31 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
             raise ValueError("points must be voxel indices inside the grid")
         out_shape = (points.shape[0],)
 
+    counts = []
+    code = 2 if subgrid == "adaptive" else subgrid
+
     def one(ext):
         color = np.empty(out_shape + (3,), np.float32)
         trans = np.empty(out_shape, np.float32)
-        _core._build(ext, emission, color, trans, view, ortho, matrix,
-                     INTERPOLATIONS.index(interpolation), int(subgrid), bool(correction), int(threads),
-                     clip_start, clip_end, exact, points)
+        got = _core._build(ext, emission, color, trans, view, ortho, matrix,
+                           INTERPOLATIONS.index(interpolation), code, bool(correction), int(threads),
+                           clip_start, clip_end, exact, points, tolerance, force)
+        counts.append(got)
         return color, trans
 
+    def record():
+        global _last_stats
+        if exact:
+            return
+        _last_stats = _stats_dict(subgrid, counts)
+        if stats is not None:
+            stats.clear()
+            stats.update(_last_stats)
+
     if extinction.ndim == 3:
-        return one(extinction)
+        out = one(extinction)
+        record()
+        return out
     # RGB extinction: each channel's light travels through its own medium.
     color = np.empty(out_shape + (3,), np.float32)
     trans = np.empty(out_shape + (3,), np.float32)
@@ -123,11 +175,13 @@ def _run(extinction, emission, eye, direction, index_to_world, interpolation, su
         c, t = one(np.ascontiguousarray(extinction[..., ch]))
         color[..., ch] = c[..., ch]
         trans[..., ch] = t
+    record()
     return color, trans
 
 
 def build(extinction, emission, *, eye=None, direction=None, index_to_world=None, interpolation="linear",
-          subgrid=1, threads=0, correction=True, clip_start=0.0, clip_end=math.inf):
+          subgrid=1, threads=0, correction=True, clip_start=0.0, clip_end=math.inf,
+          tolerance=DEFAULT_TOLERANCE, stats=None, _refine=None):
     """Build the ray-volume by wavefront propagation (the paper's method).
 
     Exactly one of ``eye`` (perspective, index space, anywhere) and ``direction`` (orthographic,
@@ -138,10 +192,19 @@ def build(extinction, emission, *, eye=None, direction=None, index_to_world=None
     each ray that counts, as Blender's camera clipping does.  ``extinction`` may be RGB
     (nx, ny, nz, 3); transmittance is then RGB too.
 
+    ``subgrid="adaptive"`` runs each shell of the wavefront (perspective: the voxels at one L1
+    distance from the eye's nearest voxel; orthographic: one slice) on the sub-grid's lattice where
+    the medium's indicator reaches ``tolerance`` (a number >= 0; default DEFAULT_TOLERANCE), on the
+    voxel lattice elsewhere: 0 refines every shell (the results of ``subgrid=3``), a large value
+    none (those of ``subgrid=1``).  ``stats``, a dict, is filled with what the build did
+    (``refined_fraction``: the fraction of voxels on refined shells; for adaptive builds also
+    ``refined_voxels``, ``voxels``, ``refined_shells``, ``shells``); :func:`last_build_stats` gives
+    the same for the last build.
+
     Returns ``(color, transmittance)``: float32 (nx, ny, nz, 3) and (nx, ny, nz) [or (..., 3)].
     """
     return _run(extinction, emission, eye, direction, index_to_world, interpolation, subgrid, threads,
-                correction, clip_start, clip_end, False)
+                correction, clip_start, clip_end, False, tolerance=tolerance, stats=stats, force=_refine)
 
 
 def build_exact(extinction, emission, *, eye=None, direction=None, index_to_world=None, threads=0,

@@ -72,7 +72,9 @@ static int read_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *na
 
 static const char build_doc[] =
     "_build(extinction, emission, color_out, transmittance_out, view, ortho, index_to_world, "
-    "interpolation, subgrid, correct, threads, clip_start, clip_end, exact)\n"
+    "interpolation, subgrid, correct, threads, clip_start, clip_end, exact, points=None, tolerance=0.0, "
+    "force=None)\n"
+    "subgrid 2 is adaptive: returns (shells, refined shells, voxels, voxels on refined shells).\n"
     "Low-level entry; use rayvolume_core.build().";
 
 static PyObject *py_build(PyObject *self, PyObject *args)
@@ -81,10 +83,16 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     PyObject *ext_o, *emi_o, *col_o, *tra_o, *view_o, *m_o;
     int ortho, interp, subgrid, correct, threads, exact;
     double clip_start, clip_end;
-    PyObject *pts_o = Py_None;
-    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp|O", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
-                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact, &pts_o))
+    PyObject *pts_o = Py_None, *force_o = Py_None;
+    double tolerance = 0.0;
+    if (!PyArg_ParseTuple(args, "OOOOOpOiipiddp|OdO", &ext_o, &emi_o, &col_o, &tra_o, &view_o, &ortho, &m_o,
+                          &interp, &subgrid, &correct, &threads, &clip_start, &clip_end, &exact, &pts_o,
+                          &tolerance, &force_o))
         return NULL;
+    Py_buffer force;
+    int have_force = 0;
+    rv_adapt_info ainfo;
+    memset(&ainfo, 0, sizeof ainfo);
     Py_buffer pts;
     int have_pts = 0;
     long npts = 0;
@@ -101,9 +109,28 @@ static PyObject *py_build(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "interpolation must be linear or cubic");
         goto done;
     }
-    if (subgrid != 1 && subgrid != 3) {
-        PyErr_SetString(PyExc_ValueError, "subgrid must be 1 or 3");
+    if (subgrid != 1 && subgrid != 3 && subgrid != RV_SUB_ADAPTIVE) {
+        PyErr_SetString(PyExc_ValueError, "subgrid must be 1, 3 or adaptive (2)");
         goto done;
+    }
+    if (subgrid == RV_SUB_ADAPTIVE && exact) {
+        PyErr_SetString(PyExc_ValueError, "subgrid must be 1 for the exact reference");
+        goto done;
+    }
+    if (!(tolerance >= 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "tolerance must be a number >= 0");
+        goto done;
+    }
+    ainfo.tolerance = tolerance;
+    if (force_o != Py_None) {
+        if (PyObject_GetBuffer(force_o, &force, PyBUF_C_CONTIGUOUS) != 0) {
+            PyErr_Clear();
+            PyErr_SetString(PyExc_ValueError, "force must be a contiguous bytes-like object");
+            goto done;
+        }
+        have_force = 1;
+        ainfo.force = force.buf;
+        ainfo.nforce = (long)force.len;
     }
     if (read_doubles(view_o, view, 3, ortho ? "direction" : "eye") != 0) goto done;
     if (read_doubles(m_o, j.m, 9, "index_to_world") != 0) goto done;
@@ -202,6 +229,7 @@ static PyObject *py_build(PyObject *self, PyObject *args)
     j.out_t = b.tra.buf;
     j.src_ext = b.ext.buf;
     j.src_emi = b.emi.buf;
+    j.ainfo = subgrid == RV_SUB_ADAPTIVE ? &ainfo : NULL;
 
     int cached = -1;
     Py_BEGIN_ALLOW_THREADS
@@ -228,9 +256,13 @@ static PyObject *py_build(PyObject *self, PyObject *args)
         PyErr_NoMemory();
         goto done;
     }
-    result = Py_NewRef(Py_None);
+    if (subgrid == RV_SUB_ADAPTIVE)
+        result = Py_BuildValue("(llll)", ainfo.shells, ainfo.refined_shells, ainfo.voxels, ainfo.refined_voxels);
+    else
+        result = Py_NewRef(Py_None);
 
 done:
+    if (have_force) PyBuffer_Release(&force);
     if (held >= 0) rv_job_release(&j, held);
     if (have_pts) PyBuffer_Release(&pts);
     release(&b);

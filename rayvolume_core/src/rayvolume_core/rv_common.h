@@ -14,12 +14,28 @@
 
 enum { RV_LINEAR = 0, RV_CUBIC = 1 };
 
+/* build()'s subgrid="adaptive" (j->subgrid while it is planned; rv_job_run then runs it as 1, 3 or
+ * a mix of both) */
+enum { RV_SUB_ADAPTIVE = 2 };
+
 /* One padded voxel: propagated state (C, t) next to the medium (phi, psi), so that a
  * stencil fetch touches a single 32-byte block. */
 typedef struct {
     float c[3], t;
     float phi, psi[3];
 } rv_cell;
+
+/* rv_adapt.c: what an adaptive build refines.  The settings and what was done. */
+struct rv_adapt_info {
+    double tolerance;
+    const unsigned char *force;   /* tests and studies: per shell, 0/1 instead of the criterion (NULL: none) */
+    long nforce;
+    long shells, refined_shells;  /* shells of the wavefront that meet the grid, and refined ones */
+    long voxels, refined_voxels;  /* voxels of the grid, and those on refined shells */
+    int mode;                     /* what runs: 1 (nothing refined), 3 (everything), RV_SUB_ADAPTIVE (a mix) */
+};
+
+typedef struct rv_adapt_info rv_adapt_info;
 
 typedef struct {
     int nx, ny, nz;          /* grid size */
@@ -43,6 +59,13 @@ typedef struct {
     float *stage;            /* perspective sub-grid: each voxel's (C, t) as 4 floats in output order, in
                               * the cells' other half, written where its octant reaches it and copied
                               * to the outputs at the end (one scattered cache line per voxel, not two) */
+    int adapt;               /* adaptive build with refined and unrefined shells: every shell's results
+                              * end in the cells (rv_put_voxel writes nothing) */
+    const unsigned char *refine;   /* adaptive: per shell n (perspective: L1 distance from the lattice
+                                    * point nearest the eye; orthographic: slice along the sweep, the
+                                    * padding slice first), 1 where it runs on the sub-grid */
+    long nrefine;
+    rv_adapt_info *ainfo;    /* adaptive: its settings and counts (NULL otherwise) */
     int slab_fill;           /* cells are filled slab by slab by the kernel, not beforehand */
     atomic_int input_bad;    /* slab fill met an invalid input (then the outputs are discarded) */
 } rv_job;
@@ -50,6 +73,7 @@ typedef struct {
 /* The result of output voxel v (unpadded, flat). */
 static inline void rv_put_voxel(rv_job *j, long v, const float c[3], float t)
 {
+    if (j->adapt) return;    /* (copied from the face arrays into the cells shell by shell) */
     float *o = j->stage ? j->stage + 4 * v : NULL;
     if (o) {
         memcpy(o, c, 3 * sizeof(float));
@@ -266,6 +290,11 @@ void rv_job_setup(rv_job *j, const long shape[3], const double view[3], int orth
 int rv_job_buffers(rv_job *j, int exact);
 void rv_job_release(rv_job *j, int held);
 int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad, int *which);
+
+/* Decides the refined shells of an adaptive job (cells filled); sets j->refine / nrefine (freed by
+ * rv_adapt_free) and the counts in info: 0, or -1 out of memory. */
+int rv_adapt_plan(rv_job *j, rv_adapt_info *info);
+void rv_adapt_free(rv_job *j);
 
 /* Unpadded outputs from the padded cells' C and t, for the x-slab [x0, x1). */
 void rv_copy_out(rv_job *j, long x0, long x1);

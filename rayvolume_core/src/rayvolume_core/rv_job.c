@@ -212,6 +212,37 @@ void rv_job_release(rv_job *j, int held)
     give_buffers(j, held);
 }
 
+/* An adaptive build (cells filled): planned, then run as sub-grid 1 where nothing is refined, as
+ * sub-grid 3 where everything is (the same kernels, so the same results as those modes), else as
+ * the mix.  The sub-grid kernels read the medium from its own 16-byte array, copied here. */
+static int run_adaptive(rv_job *j)
+{
+    rv_adapt_info *info = j->ainfo;
+    if (rv_adapt_plan(j, info) != 0) return -1;
+    int rc = 0;
+    float *med = NULL;
+    if (info->mode != 1 && !j->ortho) {
+        size_t ncell = (size_t)j->px * j->py * j->pz;
+        med = rv_alloc_lines(ncell * 4 * sizeof(float));
+        if (!med) {
+            rv_adapt_free(j);
+            return -1;
+        }
+        for (size_t q = 0; q < ncell; q++) memcpy(med + 4 * q, &j->cells[q].phi, 4 * sizeof(float));
+    }
+    j->med = med;
+    j->stage = NULL;
+    j->subgrid = info->mode == RV_SUB_ADAPTIVE ? 3 : info->mode;
+    j->adapt = info->mode == RV_SUB_ADAPTIVE;
+    rc = j->ortho ? rv_run_ortho(j) : rv_run_persp(j);
+    j->adapt = 0;
+    j->med = NULL;
+    j->subgrid = RV_SUB_ADAPTIVE;
+    rv_free_lines(med);
+    rv_adapt_free(j);
+    return rc;
+}
+
 int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad, int *which)
 {
     int rc = 0;
@@ -223,7 +254,9 @@ int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad
         *bad = atomic_load(&j->input_bad) ? rv_fill(j, j->src_ext, j->src_emi, 0, j->nx, 0, which) : -1;
     } else {
         *bad = fill_all(j, j->src_ext, j->src_emi, which);
-        if (*bad < 0) {
+        if (*bad < 0 && !exact && j->subgrid == RV_SUB_ADAPTIVE) {
+            rc = run_adaptive(j);
+        } else if (*bad < 0) {
             if (exact && points) rc = rv_run_exact_at(j, points, npts);
             else if (exact) rc = rv_run_exact(j);
             else if (j->ortho) rc = rv_run_ortho(j);

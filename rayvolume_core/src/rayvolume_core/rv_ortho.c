@@ -122,33 +122,44 @@ typedef struct {
     rv_ortho_geo geo;
 } ortho_arg;
 
-static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+/* The voxel lattice's crossing offset (floor fl, fraction f) and cubic block weights. */
+typedef struct {
+    double fl0, fl1;
+    float fa, fb, w16[16];
+} ortho_weights;
+
+static void weights_init(const rv_ortho_geo *g, double scale, int corners, ortho_weights *w)
 {
-    const rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
-    double fl0 = floor(g->off[0]), fl1 = floor(g->off[1]);
-    float fa = (float)(g->off[0] - fl0), fb = (float)(g->off[1] - fl1);
-    float w16[16];
-    rv_cubic_block_weights(fa, fb, 1, w16);
-    long nk = g->n[g->k];
-    long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    double o0 = scale * g->off[0], o1 = scale * g->off[1];
+    w->fl0 = floor(o0);
+    w->fl1 = floor(o1);
+    w->fa = (float)(o0 - w->fl0);
+    w->fb = (float)(o1 - w->fl1);
+    rv_cubic_block_weights(w->fa, w->fb, corners, w->w16);
+}
+
+/* This thread's rows of voxel slice kk, from the cells of slice kk - sg. */
+static void voxel_slice(rv_job *j, const rv_ortho_geo *g, const ortho_weights *ow, long kk, int tid, int nth)
+{
     /* contiguous rows per thread: interleaved ones would share every stencil's cache lines */
     long span = g->n[g->a0] + 2, a_lo = -1 + span * tid / nth, a_hi = -1 + span * (tid + 1) / nth;
-    for (long kk = first;; kk += g->sg) {
-        for (long a = a_lo; a < a_hi; a++) {
-            for (long b = -1; b <= g->n[g->a1]; b++) {
-                int inside;
-                rv_cell *out = &j->cells[cell_at(j, g, a, b, kk, &inside)];
-                float val[4], phi, psi[3];
-                interpolate(j, g, NULL, a + (long)fl0, b + (long)fl1, fa, fb, kk - g->sg, val, &phi, psi, w16, 1);
-                float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
-                               0.5f * (psi[2] + out->psi[2])};
-                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
-            }
+    for (long a = a_lo; a < a_hi; a++) {
+        for (long b = -1; b <= g->n[g->a1]; b++) {
+            int inside;
+            rv_cell *out = &j->cells[cell_at(j, g, a, b, kk, &inside)];
+            float val[4], phi, psi[3];
+            interpolate(j, g, NULL, a + (long)ow->fl0, b + (long)ow->fl1, ow->fa, ow->fb, kk - g->sg, val, &phi, psi,
+                        ow->w16, 1);
+            float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
+                           0.5f * (psi[2] + out->psi[2])};
+            rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
         }
-        rv_barrier_wait(bar);
-        if (kk == last) break;
     }
-    /* unpadded outputs, one x-slab per thread */
+}
+
+/* The unpadded outputs of this thread's x-slab, from the cells. */
+static void copy_out(rv_job *j, int tid, int nth)
+{
     for (long x = (long)j->nx * tid / nth; x < (long)j->nx * (tid + 1) / nth; x++)
         for (long y = 0; y < j->ny; y++) {
             const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
@@ -160,52 +171,143 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         }
 }
 
+static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    const rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
+    ortho_weights ow;
+    weights_init(g, 1.0, 1, &ow);
+    long nk = g->n[g->k];
+    long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    for (long kk = first;; kk += g->sg) {
+        voxel_slice(j, g, &ow, kk, tid, nth);
+        rv_barrier_wait(bar);
+        if (kk == last) break;
+    }
+    copy_out(j, tid, nth);
+}
+
+/* This thread's rows of sub-grid slice kk into dst, from prev (NULL: vacuum before the first
+ * slice); voxels go to the outputs, or in an adaptive build to the cells (padding included). */
+static void sub_slice(rv_job *j, const rv_ortho_geo *g, const ortho_weights *ow, long kk, const rv_cell *prev,
+                      rv_cell *dst, int tid, int nth)
+{
+    long nk = g->n[g->k];
+    for (long ia = g->sa * tid / nth; ia < g->sa * (tid + 1) / nth; ia++) {
+        long A = ia - 3;
+        for (long ib = 0; ib < g->sb; ib++) {
+            long B = ib - 3;
+            rv_cell *out = &dst[ia * g->sb + ib];
+            double x[3];
+            x[g->a0] = A / 3.0;
+            x[g->a1] = B / 3.0;
+            x[g->k] = (double)kk;
+            rv_sample_medium(j, x, &out->phi, out->psi);
+            float val[4] = {0, 0, 0, 1}, phi = 0.0f, psi[3] = {0, 0, 0};
+            if (prev) interpolate(j, g, prev, A + (long)ow->fl0, B + (long)ow->fl1, ow->fa, ow->fb, 0, val, &phi, psi,
+                                  ow->w16, 0);
+            float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
+                           0.5f * (psi[2] + out->psi[2])};
+            rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+            if (j->adapt) {
+                if (A % 3 == 0 && B % 3 == 0) {
+                    int inside;
+                    size_t q = cell_at(j, g, A / 3, B / 3, kk, &inside);
+                    if (inside) {
+                        memcpy(j->cells[q].c, out->c, 3 * sizeof(float));
+                        j->cells[q].t = out->t;
+                    }
+                }
+                continue;
+            }
+            if (A % 3 == 0 && B % 3 == 0 && A >= 0 && B >= 0 && kk >= 0 && kk < nk) {
+                long c[3];
+                c[g->a0] = A / 3;
+                c[g->a1] = B / 3;
+                c[g->k] = kk;
+                if (c[g->a0] < g->n[g->a0] && c[g->a1] < g->n[g->a1]) {
+                    size_t v = ((size_t)c[0] * j->ny + c[1]) * j->nz + c[2];
+                    memcpy(&j->out_c[3 * v], out->c, 3 * sizeof(float));
+                    j->out_t[v] = out->t;
+                }
+            }
+        }
+    }
+}
+
 static void subgrid_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
-    double o0 = 3.0 * g->off[0], o1 = 3.0 * g->off[1];
-    double fl0 = floor(o0), fl1 = floor(o1);
-    float fa = (float)(o0 - fl0), fb = (float)(o1 - fl1);
-    float w16[16];
-    rv_cubic_block_weights(fa, fb, 0, w16);
+    ortho_weights ow;
+    weights_init(g, 3.0, 0, &ow);
     long nk = g->n[g->k];
     long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
     int cur = 0;
     for (long kk = first;; kk += g->sg) {
-        rv_cell *prev = kk == first ? NULL : g->slice[cur ^ 1];
-        rv_cell *dst = g->slice[cur];
-        for (long ia = g->sa * tid / nth; ia < g->sa * (tid + 1) / nth; ia++) {
-            long A = ia - 3;
-            for (long ib = 0; ib < g->sb; ib++) {
-                long B = ib - 3;
-                rv_cell *out = &dst[ia * g->sb + ib];
-                double x[3];
-                x[g->a0] = A / 3.0;
-                x[g->a1] = B / 3.0;
-                x[g->k] = (double)kk;
-                rv_sample_medium(j, x, &out->phi, out->psi);
-                float val[4] = {0, 0, 0, 1}, phi = 0.0f, psi[3] = {0, 0, 0};
-                if (prev) interpolate(j, g, prev, A + (long)fl0, B + (long)fl1, fa, fb, 0, val, &phi, psi, w16, 0);
-                float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
-                               0.5f * (psi[2] + out->psi[2])};
-                rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
-                if (A % 3 == 0 && B % 3 == 0 && A >= 0 && B >= 0 && kk >= 0 && kk < nk) {
-                    long c[3];
-                    c[g->a0] = A / 3;
-                    c[g->a1] = B / 3;
-                    c[g->k] = kk;
-                    if (c[g->a0] < g->n[g->a0] && c[g->a1] < g->n[g->a1]) {
-                        size_t v = ((size_t)c[0] * j->ny + c[1]) * j->nz + c[2];
-                        memcpy(&j->out_c[3 * v], out->c, 3 * sizeof(float));
-                        j->out_t[v] = out->t;
-                    }
-                }
-            }
-        }
+        sub_slice(j, g, &ow, kk, kk == first ? NULL : g->slice[cur ^ 1], g->slice[cur], tid, nth);
         rv_barrier_wait(bar);
         cur ^= 1;
         if (kk == last) break;
     }
+}
+
+/* ---- adaptive refinement (docs/method.md, section 5): slices flagged in j->refine (padding
+ * slice first, in sweep order) run on the sub-grid's lattice, the others on the voxel lattice.  A
+ * sub-grid slice writes its voxels into the cells; before a sub-grid slice that follows a voxel
+ * one, that slice's sub-lattice points are interpolated from its voxels by the voxel method's own
+ * stencil (what it would have used). */
+static void fill_slice(rv_job *j, const rv_ortho_geo *g, long kk, rv_cell *dst, int tid, int nth)
+{
+    float w16[9][16];
+    for (int r = 0; r < 9; r++) rv_cubic_block_weights((float)(r / 3) / 3.0f, (float)(r % 3) / 3.0f, 1, w16[r]);
+    for (long ia = g->sa * tid / nth; ia < g->sa * (tid + 1) / nth; ia++) {
+        long A = ia - 3, qa = A >= 0 ? A / 3 : -((-A + 2) / 3), ra = A - 3 * qa;
+        for (long ib = 0; ib < g->sb; ib++) {
+            long B = ib - 3, qb = B >= 0 ? B / 3 : -((-B + 2) / 3), rb = B - 3 * qb;
+            rv_cell *out = &dst[ia * g->sb + ib];
+            double x[3];
+            x[g->a0] = A / 3.0;
+            x[g->a1] = B / 3.0;
+            x[g->k] = (double)kk;
+            rv_sample_medium(j, x, &out->phi, out->psi);
+            float val[4], phi, psi[3];
+            interpolate(j, g, NULL, qa, qb, (float)ra / 3.0f, (float)rb / 3.0f, kk, val, &phi, psi,
+                        w16[3 * ra + rb], 1);
+            memcpy(out->c, val, 3 * sizeof(float));
+            out->t = val[3];
+        }
+    }
+}
+
+static inline int slice_refined(const rv_job *j, const rv_ortho_geo *g, long kk)
+{
+    long s = g->sg > 0 ? kk + 1 : g->n[g->k] - kk;
+    return s >= 0 && s < j->nrefine && j->refine[s];
+}
+
+static void adaptive_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    rv_ortho_geo *g = &((ortho_arg *)argp)->geo;
+    ortho_weights ov, os;
+    weights_init(g, 1.0, 1, &ov);
+    weights_init(g, 3.0, 0, &os);
+    long nk = g->n[g->k];
+    long first = g->sg > 0 ? -1 : nk, last = g->sg > 0 ? nk : -1;
+    int cur = 0;
+    for (long kk = first;; kk += g->sg) {
+        if (!slice_refined(j, g, kk)) {
+            voxel_slice(j, g, &ov, kk, tid, nth);
+        } else {
+            if (kk != first && !slice_refined(j, g, kk - g->sg)) {
+                fill_slice(j, g, kk - g->sg, g->slice[cur ^ 1], tid, nth);
+                rv_barrier_wait(bar);
+            }
+            sub_slice(j, g, &os, kk, kk == first ? NULL : g->slice[cur ^ 1], g->slice[cur], tid, nth);
+            cur ^= 1;
+        }
+        rv_barrier_wait(bar);
+        if (kk == last) break;
+    }
+    copy_out(j, tid, nth);
 }
 
 int rv_run_ortho(rv_job *j)
@@ -214,13 +316,13 @@ int rv_run_ortho(rv_job *j)
     memset(&arg, 0, sizeof arg);
     geo_init(j, &arg.geo);
     rv_ortho_geo *g = &arg.geo;
-    if (j->subgrid != 3) return rv_parallel(j, j->nthreads, voxel_task, &arg);
+    if (j->subgrid != 3 && !j->adapt) return rv_parallel(j, j->nthreads, voxel_task, &arg);
     g->sa = 3L * g->n[g->a0] + 4;
     g->sb = 3L * g->n[g->a1] + 4;
     g->slice[0] = rv_alloc_lines((size_t)g->sa * g->sb * sizeof(rv_cell));
     g->slice[1] = rv_alloc_lines((size_t)g->sa * g->sb * sizeof(rv_cell));
     int rc = -1;
-    if (g->slice[0] && g->slice[1]) rc = rv_parallel(j, j->nthreads, subgrid_task, &arg);
+    if (g->slice[0] && g->slice[1]) rc = rv_parallel(j, j->nthreads, j->adapt ? adaptive_task : subgrid_task, &arg);
     rv_free_lines(g->slice[0]);
     rv_free_lines(g->slice[1]);
     return rc;

@@ -179,6 +179,9 @@ static void cubic_stencil_general(const rv_lattice *lat, const int s[3], long A,
     bt->cubic[i] = (unsigned char)ok;
 }
 
+static void voxel_stencil(rv_job *j, const rv_geo *g, const int s[3], const double u[3], long m, double rp,
+                          double rv, rv_batch *bt, int i);
+
 /* Scalar half of the batched update: geometry and stencil of one voxel of shell n > 3. */
 static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long dz, rv_batch *bt)
 {
@@ -208,9 +211,18 @@ static void batch_add(rv_job *j, const rv_geo *g, long n, long dx, long dy, long
         u[0] *= sc;
         u[1] *= sc;
     }
+    voxel_stencil(j, g, s, u, m, lam * rv, rv, bt, i);
+}
+
+/* The stencil of batch entry i on the voxel lattice of shell m (coordinate sum m) around the point
+ * (u[0], u[1]) of octant s: the triangle and, for cubic, the 4x4 block; rp is the point's distance
+ * from the eye, rv the distance of the point the step ends at. */
+static void voxel_stencil(rv_job *j, const rv_geo *g, const int s[3], const double u[3], long m, double rp,
+                          double rv, rv_batch *bt, int i)
+{
     rv_lattice lat = {j, g, NULL, 0};
     rv_tri tri;
-    triangle_stencil(&lat, s, u, m, lam * rv, rv, bt, i, &tri);
+    triangle_stencil(&lat, s, u, m, rp, rv, bt, i, &tri);
     if (bt->nq <= 3) return;
     long A = (long)u[0], B = (long)u[1];
     float w16[16];
@@ -268,33 +280,48 @@ static long take_rows(atomic_ullong *st, long nrows, int back, long *k)
     }
 }
 
-static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+/* A thread's working memory for voxel-lattice shells: the batch, and for cubic the row kernel's
+ * hand-back list and row planes (fb NULL: the general path alone). */
+typedef struct {
+    rv_batch bt;
+    long *fb, *fb_dz;
+    rv_lattice_soa soa;
+} voxel_work;
+
+static void voxel_work_init(rv_job *j, voxel_work *w)
 {
-    voxel_arg *va = argp;
-    const rv_geo *g = &va->geo;
+    w->bt.cnt = 0;
+    w->bt.nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
+    /* cubic rows go through the row kernel; it hands back the voxels that need the general path */
+    w->fb = w->bt.nq > 3 && rv_row_fits(j) ? malloc(4 * ((size_t)j->py + 2) * sizeof(long)) : NULL;
+    if (w->fb && rv_lattice_soa_init(&w->soa, j->py) != 0) {
+        /* (the general path does without) */
+        free(w->fb);
+        w->fb = NULL;
+    }
+    w->fb_dz = w->fb ? w->fb + 2 * ((size_t)j->py + 2) : NULL;
+}
+
+static void voxel_work_free(voxel_work *w)
+{
+    if (w->fb) rv_lattice_soa_free(&w->soa);
+    free(w->fb);
+}
+
+/* This thread's part of voxel-lattice shell n (rows taken through next; no barrier). */
+static void voxel_shell(rv_job *j, const rv_geo *g, long n, atomic_ullong *next, int tid, int nth, voxel_work *w)
+{
     const long lo[3] = {-1 - g->e0[0], -1 - g->e0[1], -1 - g->e0[2]};
     const long hi[3] = {j->nx - g->e0[0], j->ny - g->e0[1], j->nz - g->e0[2]};
-    rv_batch batch, *bt = &batch;
-    bt->cnt = 0;
-    bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
-    /* cubic rows go through the row kernel; it hands back the voxels that need the general path */
-    long *fb = bt->nq > 3 && rv_row_fits(j) ? malloc(4 * ((size_t)j->py + 2) * sizeof(long)) : NULL;
-    rv_lattice_soa soa;
-    if (fb && rv_lattice_soa_init(&soa, j->py) != 0) {
-        /* (the general path does without) */
-        free(fb);
-        fb = NULL;
-    }
-    long *fb_dz = fb ? fb + 2 * ((size_t)j->py + 2) : NULL;
-    for (long n = g->nmin; n <= g->nmax; n++) {
-        long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
-        /* Threads take blocks of neighbouring rows as they come free (rows of one block share
-         * their stencils' cache lines; a fixed split left one thread waiting up to a fifth of the
-         * time), two threads from either end (take_rows). A row's result does not depend on
-         * which thread computes it. */
-        const long nrows = x1 - x0 + 1;
-        atomic_ullong *next = &va->next[n - g->nmin];
-        for (;;) {
+    rv_batch *bt = &w->bt;
+    long *fb = w->fb, *fb_dz = w->fb_dz;
+    long x0 = lo[0] > -n ? lo[0] : -n, x1 = hi[0] < n ? hi[0] : n;
+    /* Threads take blocks of neighbouring rows as they come free (rows of one block share
+     * their stencils' cache lines; a fixed split left one thread waiting up to a fifth of the
+     * time), two threads from either end (take_rows). A row's result does not depend on
+     * which thread computes it. */
+    const long nrows = x1 - x0 + 1;
+    for (;;) {
         long kk, r0 = take_rows(next, nrows, nth == 2 && tid == 1, &kk);
         if (r0 < 0) break;
         long d0 = x0 + r0, d1 = d0 + kk - 1;
@@ -303,7 +330,7 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
             if (fb && n > RV_EXACT_SHELLS) {
                 rv_row_ctx rc = {{g->e0[0], g->e0[1], g->e0[2]}, {g->f[0], g->f[1], g->f[2]}, dx,
-                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0)), &soa};
+                                 dx > 0 ? 1.0 : (dx < 0 ? -1.0 : (g->f[0] < 0.0 ? -1.0 : 1.0)), &w->soa};
                 long nfb = rv_row_run_cubic(j, &rc, n, y0, y1, lo[2], hi[2], fb, fb_dz);
                 for (long q = 0; q < nfb; q++) {
                     batch_add(j, g, n, dx, fb[q], fb_dz[q], bt);
@@ -343,13 +370,22 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             RV_PICK(rv_batch_run)(j, bt);
             bt->cnt = 0;
         }
-        }
-        RV_PICK(rv_batch_run)(j, bt);
-        bt->cnt = 0;
+    }
+    RV_PICK(rv_batch_run)(j, bt);
+    bt->cnt = 0;
+}
+
+static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    voxel_arg *va = argp;
+    const rv_geo *g = &va->geo;
+    voxel_work w;
+    voxel_work_init(j, &w);
+    for (long n = g->nmin; n <= g->nmax; n++) {
+        voxel_shell(j, g, n, &va->next[n - g->nmin], tid, nth, &w);
         rv_barrier_wait(bar);
     }
-    if (fb) rv_lattice_soa_free(&soa);
-    free(fb);
+    voxel_work_free(&w);
     rv_copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }
 
@@ -397,7 +433,7 @@ int rv_persp_slab_order(const rv_job *j)
 
 int rv_run_persp(rv_job *j)
 {
-    if (j->subgrid == 3) return rv_persp_subgrid(j);
+    if (j->subgrid == 3 || j->adapt) return rv_persp_subgrid(j);
     if (rv_persp_slab_order(j)) {
         rv_geo g;
         geo_init(j, &g);
@@ -678,13 +714,18 @@ static inline void sub_row_at(const long prefix[9], const long first_a[8], long 
     *a = first_a[f] + (k - prefix[f]);
 }
 
-static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+/* A thread's working memory for sub-grid shells: the batch, the row kernel's hand-back list and
+ * its row planes (fb NULL: the general path alone). */
+typedef struct {
+    rv_batch bt;
+    long *fb;
+    rv_subrow_soa soa;
+} sub_work;
+
+static void sub_work_init(rv_job *j, const sub_arg *sa, sub_work *w)
 {
-    sub_arg *sa = argp;
-    const rv_geo *g = &sa->geo;
-    rv_batch batch, *bt = &batch;
-    bt->cnt = 0;
-    bt->nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
+    w->bt.cnt = 0;
+    w->bt.nq = j->interp == RV_CUBIC ? RV_MAXQ : 3;
     long wbmax = 0;
     double cellmax = 0.0;
     for (int fi = 0; fi < 8; fi++) {
@@ -693,74 +734,236 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
         cellmax = cnt > cellmax ? cnt : cellmax;
     }
     /* the row kernel indexes cells and face arrays with 32-bit offsets (x 8 floats) */
-    long *fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
-                   ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
-    rv_subrow_soa soa;
-    if (fb && rv_subrow_soa_init(&soa, wbmax, j->interp == RV_CUBIC) != 0) {
+    w->fb = rv_row_fits(j) && cellmax * 8.0 < 2147483647.0
+                ? malloc(((size_t)wbmax + 1) * sizeof(long)) : NULL;
+    if (w->fb && rv_subrow_soa_init(&w->soa, wbmax, j->interp == RV_CUBIC) != 0) {
         /* (the general path does without) */
-        free(fb);
-        fb = NULL;
+        free(w->fb);
+        w->fb = NULL;
     }
+}
+
+static void sub_work_free(sub_work *w)
+{
+    if (w->fb) rv_subrow_soa_free(&w->soa);
+    free(w->fb);
+}
+
+/* The rows of sub-grid shell m, face by face: a from the face's first to min(its last, 3 m);
+ * prefix[f] counts the rows of the faces before f. */
+static long shell_rows(const sub_arg *sa, long m, long prefix[9], long first_a[8])
+{
+    const long M = 3 * m;
+    prefix[0] = 0;
+    for (int fi = 0; fi < 8; fi++) {
+        const rv_face *fc = &sa->face[fi];
+        long a1 = fc->hi[0] < M ? fc->hi[0] : M;
+        first_a[fi] = fc->lo[0];
+        prefix[fi + 1] = prefix[fi] + (fc->empty || a1 < fc->lo[0] ? 0 : a1 - fc->lo[0] + 1);
+    }
+    return prefix[8];
+}
+
+/* This thread's part of sub-grid shell m (no barrier). */
+static void sub_shell(rv_job *j, sub_arg *sa, long m, int tid, int nth, sub_work *w)
+{
+    const rv_geo *g = &sa->geo;
+    rv_batch *bt = &w->bt;
+    long *fb = w->fb;
+    const long M = 3 * m;
+    const int par = (int)(m & 1);
+    long prefix[9], first_a[8];
+    const long rows = shell_rows(sa, m, prefix, first_a);
+    rv_subface prevf[8];
+    for (int fi = 0; fi < 8; fi++) {
+        const rv_face *fc = &sa->face[fi];
+        prevf[fi] = (rv_subface){fc->buf[par ^ 1], fc->rad[par ^ 1], {fc->lo[0], fc->lo[1], fc->lo[2]},
+                                 {fc->hi[0], fc->hi[1], fc->hi[2]}, fc->wb, fc->empty};
+    }
+    rv_subrow_soa *sp = fb ? &w->soa : NULL;
+    int fi;
+    long a;
+    if (nth == 2) {
+        /* Two threads take rows from the two ends of the shell's list until they meet
+         * (take_rows), each going on in the direction it takes them in: each keeps a
+         * contiguous run of rows (neighbouring rows share their stencils' rows, kept in its
+         * row planes), and neither waits for the other longer than a row at the barrier,
+         * however the rows' costs differ or a core is slowed.  Rows are independent within a
+         * shell: results do not depend on who takes which. */
+        atomic_ullong *next = &sa->next[m - g->nmin];
+        long r0, k;
+        while ((r0 = take_rows(next, rows, tid == 1, &k)) >= 0)
+            for (long q = 0; q < k; q++) {
+                sub_row_at(prefix, first_a, tid == 0 ? r0 + q : r0 + k - 1 - q, &fi, &a);
+                sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
+            }
+    } else {
+        /* contiguous runs of rows with equal numbers of points */
+        long total = 0, acc = 0;
+        for (long k = 0; k < rows; k++) {
+            sub_row_at(prefix, first_a, k, &fi, &a);
+            total += row_points(&sa->face[fi], M, a);
+        }
+        const long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
+        for (long k = 0; k < rows; k++) {
+            sub_row_at(prefix, first_a, k, &fi, &a);
+            long before = acc;
+            acc += row_points(&sa->face[fi], M, a);
+            if (before >= t0 && before < t1) sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
+        }
+    }
+}
+
+static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    sub_arg *sa = argp;
+    const rv_geo *g = &sa->geo;
+    sub_work w;
+    sub_work_init(j, sa, &w);
     for (long m = g->nmin; m <= g->nmax; m++) {
-        const long M = 3 * m;
-        const int par = (int)(m & 1);
-        /* the shell's rows, face by face: a from the face's first to min(its last, M) */
-        long prefix[9] = {0}, first_a[8];
-        for (int fi = 0; fi < 8; fi++) {
-            const rv_face *fc = &sa->face[fi];
-            long a1 = fc->hi[0] < M ? fc->hi[0] : M;
-            first_a[fi] = fc->lo[0];
-            prefix[fi + 1] = prefix[fi] + (fc->empty || a1 < fc->lo[0] ? 0 : a1 - fc->lo[0] + 1);
-        }
-        const long rows = prefix[8];
-        rv_subface prevf[8];
-        for (int fi = 0; fi < 8; fi++) {
-            const rv_face *fc = &sa->face[fi];
-            prevf[fi] = (rv_subface){fc->buf[par ^ 1], fc->rad[par ^ 1], {fc->lo[0], fc->lo[1], fc->lo[2]},
-                                     {fc->hi[0], fc->hi[1], fc->hi[2]}, fc->wb, fc->empty};
-        }
-        rv_subrow_soa *sp = fb ? &soa : NULL;
-        int fi;
-        long a;
-        if (nth == 2) {
-            /* Two threads take rows from the two ends of the shell's list until they meet
-             * (take_rows), each going on in the direction it takes them in: each keeps a
-             * contiguous run of rows (neighbouring rows share their stencils' rows, kept in its
-             * row planes), and neither waits for the other longer than a row at the barrier,
-             * however the rows' costs differ or a core is slowed.  Rows are independent within a
-             * shell: results do not depend on who takes which. */
-            atomic_ullong *next = &sa->next[m - g->nmin];
-            long r0, k;
-            while ((r0 = take_rows(next, rows, tid == 1, &k)) >= 0)
-                for (long q = 0; q < k; q++) {
-                    sub_row_at(prefix, first_a, tid == 0 ? r0 + q : r0 + k - 1 - q, &fi, &a);
-                    sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
-                }
-        } else {
-            /* contiguous runs of rows with equal numbers of points */
-            long total = 0, acc = 0;
-            for (long k = 0; k < rows; k++) {
-                sub_row_at(prefix, first_a, k, &fi, &a);
-                total += row_points(&sa->face[fi], M, a);
-            }
-            const long t0 = total * tid / nth, t1 = total * (tid + 1) / nth;
-            for (long k = 0; k < rows; k++) {
-                sub_row_at(prefix, first_a, k, &fi, &a);
-                long before = acc;
-                acc += row_points(&sa->face[fi], M, a);
-                if (before >= t0 && before < t1) sub_row(j, sa, m, fi, a, fb, sp, prevf, bt);
-            }
-        }
+        sub_shell(j, sa, m, tid, nth, &w);
         rv_barrier_wait(bar);
     }
-    if (fb) rv_subrow_soa_free(&soa);
-    free(fb);
+    sub_work_free(&w);
     if (j->stage) {
         /* (after the last shell's barrier: every voxel is staged) */
         size_t nv = (size_t)j->nx * j->ny * j->nz;
         size_t v0 = nv * (size_t)tid / (size_t)nth, v1 = nv * (size_t)(tid + 1) / (size_t)nth;
         rv_put_run(&j->out_c[3 * v0], &j->out_t[v0], j->stage + 4 * v0, 4, (long)(v1 - v0));
     }
+}
+
+/* ---- adaptive refinement (docs/method.md, section 5, "Adaptive"): shells flagged in j->refine
+ * run on the sub-grid's lattice, the others on the voxel lattice, one wavefront carried across:
+ * a refined shell's voxels are copied into the cells (C, t, distance) for the outputs and for a
+ * voxel-lattice shell after it; before a refined shell that follows a voxel-lattice one, the
+ * previous shell's sub-lattice points are interpolated from its voxels on the voxel lattice
+ * (the voxel method's own stencil, step length 0), which is what that method would have used. */
+
+static inline int shell_refined(const rv_job *j, long n)
+{
+    return n >= 0 && n < j->nrefine && j->refine[n];
+}
+
+/* The voxels of refined shell m, from its face arrays into the cells: rows dx of the shell taken
+ * in turn by the threads. */
+static void copy_shell(rv_job *j, const sub_arg *sa, long m, int tid, int nth)
+{
+    const rv_geo *g = &sa->geo;
+    const long lo[3] = {-1 - g->e0[0], -1 - g->e0[1], -1 - g->e0[2]};
+    const long hi[3] = {j->nx - g->e0[0], j->ny - g->e0[1], j->nz - g->e0[2]};
+    const int par = (int)(m & 1);
+    long x0 = lo[0] > -m ? lo[0] : -m, x1 = hi[0] < m ? hi[0] : m;
+    for (long dx = x0 + tid; dx <= x1; dx += nth) {
+        long rem = m - labs(dx);
+        long y0 = lo[1] > -rem ? lo[1] : -rem, y1 = hi[1] < rem ? hi[1] : rem;
+        for (long dy = y0; dy <= y1; dy++) {
+            long rz = rem - labs(dy);
+            for (int side = 0; side < 2; side++) {
+                long dz = side ? -rz : rz;
+                if ((side && rz == 0) || dz < lo[2] || dz > hi[2]) continue;
+                const long d[3] = {dx, dy, dz};
+                int fs[3];
+                long U[3];
+                for (int ax = 0; ax < 3; ax++) {
+                    fs[ax] = d[ax] < 0 ? -1 : 1;     /* + on zero axes, as sub_voxel */
+                    U[ax] = 3 * labs(d[ax]);
+                }
+                const rv_face *fc = &sa->face[face_index(fs)];
+                if (fc->empty || U[0] < fc->lo[0] || U[0] > fc->hi[0] || U[1] < fc->lo[1] || U[1] > fc->hi[1] ||
+                    U[2] < fc->lo[2] || U[2] > fc->hi[2])
+                    continue;
+                size_t q = (size_t)(U[0] - fc->lo[0]) * fc->wb + (size_t)(U[1] - fc->lo[1]);
+                size_t oi = rv_idx(j, g->e0[0] + dx, g->e0[1] + dy, g->e0[2] + dz);
+                memcpy(j->cells[oi].c, fc->buf[par][q].c, 3 * sizeof(float));
+                j->cells[oi].t = fc->buf[par][q].t;
+                j->rad[oi] = fc->rad[par][q];
+            }
+        }
+    }
+}
+
+/* The sub-lattice points of voxel-lattice shell mp, in its face arrays, for the refined shell after
+ * it: voxels copied, the points between interpolated on the voxel lattice (step length 0); their
+ * own medium and distance as the sub-grid computes them. */
+static void fill_shell(rv_job *j, const sub_arg *sa, long mp, int tid, int nth, rv_batch *bt)
+{
+    const rv_geo *g = &sa->geo;
+    long prefix[9], first_a[8];
+    const long rows = shell_rows(sa, mp, prefix, first_a);
+    const long M = 3 * mp;
+    const int par = (int)(mp & 1);
+    bt->cnt = 0;
+    for (long k = tid; k < rows; k += nth) {
+        int fi;
+        long a;
+        sub_row_at(prefix, first_a, k, &fi, &a);
+        const rv_face *fc = &sa->face[fi];
+        int fs[3] = {fi & 1 ? -1 : 1, fi & 2 ? -1 : 1, fi & 4 ? -1 : 1};
+        long b0 = fc->lo[1], b1 = fc->hi[1] < M - a ? fc->hi[1] : M - a;
+        if (M - a - fc->hi[2] > b0) b0 = M - a - fc->hi[2];
+        if (M - a - fc->lo[2] < b1) b1 = M - a - fc->lo[2];
+        for (long b = b0; b <= b1; b++) {
+            const long U[3] = {a, b, M - a - b};
+            size_t q = (size_t)(a - fc->lo[0]) * fc->wb + (size_t)(b - fc->lo[1]);
+            rv_cell *cell = &fc->buf[par][q];
+            float *radp = &fc->rad[par][q];
+            long x3[3];
+            double w[3], u[3];
+            for (int ax = 0; ax < 3; ax++) {
+                x3[ax] = 3 * g->e0[ax] + fs[ax] * U[ax];
+                w[ax] = fs[ax] * U[ax] / 3.0 - g->f[ax];
+                u[ax] = U[ax] / 3.0;
+            }
+            sample_thirds(j, x3, cell);
+            if (U[0] % 3 == 0 && U[1] % 3 == 0 && U[2] % 3 == 0) {
+                size_t oi = rv_idx(j, g->e0[0] + fs[0] * U[0] / 3, g->e0[1] + fs[1] * U[1] / 3,
+                                   g->e0[2] + fs[2] * U[2] / 3);
+                memcpy(cell->c, j->cells[oi].c, 3 * sizeof(float));
+                cell->t = j->cells[oi].t;
+                *radp = j->rad[oi];
+                continue;
+            }
+            double rv = rv_len(j, w);
+            *radp = (float)(rv - j->rad0);
+            int i = bt->cnt++;
+            bt->own[i] = cell;
+            bt->outv[i] = -1;
+            voxel_stencil(j, g, fs, u, mp, rv, rv, bt, i);
+            if (bt->cnt == RV_BATCH) { RV_PICK(rv_batch_run)(j, bt); bt->cnt = 0; }
+        }
+        RV_PICK(rv_batch_run)(j, bt);
+        bt->cnt = 0;
+    }
+}
+
+static void adaptive_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
+{
+    sub_arg *sa = argp;
+    const rv_geo *g = &sa->geo;
+    sub_work sw;
+    voxel_work vw;
+    sub_work_init(j, sa, &sw);
+    voxel_work_init(j, &vw);
+    for (long n = g->nmin; n <= g->nmax; n++) {
+        if (!shell_refined(j, n)) {
+            voxel_shell(j, g, n, &sa->next[n - g->nmin], tid, nth, &vw);
+            rv_barrier_wait(bar);
+            continue;
+        }
+        if (n > g->nmin && !shell_refined(j, n - 1)) {
+            fill_shell(j, sa, n - 1, tid, nth, &sw.bt);
+            rv_barrier_wait(bar);
+        }
+        sub_shell(j, sa, n, tid, nth, &sw);
+        rv_barrier_wait(bar);
+        /* (the next refined shell reads only the face arrays: no barrier needed before it) */
+        copy_shell(j, sa, n, tid, nth);
+        if (n == g->nmax || !shell_refined(j, n + 1)) rv_barrier_wait(bar);
+    }
+    sub_work_free(&sw);
+    voxel_work_free(&vw);
+    rv_copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }
 
 /* The face arrays are kept between builds, as the padded cells are (_core.c): fresh pages cost
@@ -817,7 +1020,7 @@ int rv_persp_subgrid(rv_job *j)
                 at += n * sizeof(float);
             }
         }
-        rc = rv_parallel(j, j->nthreads, sub_task, &sa);
+        rc = rv_parallel(j, j->nthreads, j->adapt ? adaptive_task : sub_task, &sa);
     }
     if (cached) rv_mutex_unlock(&face_cache.lock);
     else rv_free_lines(block);
