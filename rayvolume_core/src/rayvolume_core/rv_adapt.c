@@ -3,16 +3,17 @@
  *
  * A-priori, per voxel, from the medium alone (no pass of the propagator): the voxel-lattice
  * scheme's error comes from interpolating C and t across the lattice, and their curvature across
- * a shell follows the medium's.  The indicator of a voxel is the largest of
+ * a shell follows the medium's.  The indicator of a voxel is the larger of
  *   |second difference of the extinction| x h    (change of optical depth per voxel, h the longest
  *                                                 index step in world units),
  *   |second difference of the emission| / max emission over the grid   (channels summed),
- *   (extinction x h)^2 / 4                       (voxels that are individually thick),
- * each along the three axes; a shell's indicator is the largest of its voxels', and it is refined
- * when that reaches the tolerance, together with the RV_ADAPT_TRAIL shells after it (the sharp
- * image such a shell leaves in C and t keeps diffusing on the shells right behind it).  Shells
- * the eye's nearest RV_ADAPT_EYE shells around it are refined too (there the lattice is coarse
- * against the wavefront's curvature) when the tolerance is below 1 / their shell number. */
+ * each the largest along the three axes.  At a face of the grid the zero medium outside counts
+ * only where rays enter through that face (the eye beyond it, or the orthographic view going in
+ * through it): elsewhere no ray crosses the drop before it reaches the voxels.  A shell's
+ * indicator is the largest of its voxels', and it is refined when that reaches the tolerance,
+ * together with the RV_ADAPT_TRAIL shells after it (the sharp image such a shell leaves in C and t
+ * keeps diffusing on the shells right behind it).  Alternatives measured (per-shell means, an
+ * a-posteriori indicator from a plain cubic pass, the shells nearest the eye first): docs/method.md. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -21,6 +22,7 @@
 #define RV_ADAPT_TRAIL 2
 
 typedef struct {
+    int entry[3][2];         /* per axis: the low / high face is one rays enter through */
     long e0[3];
     int k, sg;               /* orthographic sweep axis and direction */
     double h, psimax;
@@ -56,20 +58,19 @@ static void plan_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             for (long z = 0; z < j->nz; z++, q++) {
                 const rv_cell *c = &j->cells[q];
                 const size_t st[3] = {sx, sy, 1};
+                const long at[3] = {x, y, z}, na[3] = {j->nx, j->ny, j->nz};
                 float d2p = 0.0f, d2e = 0.0f;
                 for (int a = 0; a < 3; a++) {
+                    if ((at[a] == 0 && !p->entry[a][0]) || (at[a] == na[a] - 1 && !p->entry[a][1])) continue;
                     const rv_cell *l = c - st[a], *r = c + st[a];
                     float dp = fabsf(l->phi + r->phi - 2.0f * c->phi);
                     float de = fabsf(lum(l) + lum(r) - 2.0f * lum(c));
                     d2p = dp > d2p ? dp : d2p;
                     d2e = de > d2e ? de : d2e;
                 }
-                float tau = c->phi * h;
                 float v = d2p * h;
                 float e = d2e * inv_psi;
-                float t2 = 0.25f * tau * tau;
                 v = e > v ? e : v;
-                v = t2 > v ? t2 : v;
                 if (!(v < 1e30f)) v = 1e30f;
                 long n = shell_of(j, p, x, y, z);
                 if (n < 0 || n >= p->nshell) continue;
@@ -114,6 +115,15 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
             p.nshell += d1 > d2 ? d1 : d2;
         }
     }
+    for (int a = 0; a < 3; a++) {
+        if (j->ortho) {
+            p.entry[a][0] = j->dir[a] > 0.0;
+            p.entry[a][1] = j->dir[a] < 0.0;
+        } else {
+            p.entry[a][0] = j->eye[a] < 0.0;
+            p.entry[a][1] = j->eye[a] > (double)(n[a] - 1);
+        }
+    }
     double hh = j->g[0] > j->g[4] ? j->g[0] : j->g[4];
     hh = j->g[8] > hh ? j->g[8] : hh;
     p.h = sqrt(hh);
@@ -133,25 +143,23 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
             p.ind[s] = v > p.ind[s] ? v : p.ind[s];
             p.count[s] += p.count[(size_t)t * p.nshell + s];
         }
+    /* the shells the propagation visits: from the first that meets the padded box */
+    long smin = 0;
+    if (!j->ortho)
+        for (int a = 0; a < 3; a++) smin += p.e0[a] < -1 ? -1 - p.e0[a] : (p.e0[a] > n[a] ? p.e0[a] - n[a] : 0);
     const double tol = info->tolerance;
     long trail = -1;
     for (long s = 0; s < p.nshell; s++) {
         int r;
-        if (info->force) r = s < info->nforce && info->force[s];
+        if (info->force) r = s >= smin && s - smin < info->nforce && info->force[s - smin];
         else if (tol <= 0.0) r = 1;
         else {
-            double v = p.ind[s];
-            if (!j->ortho && s > 0 && p.count[s] > 0 && 1.0 / (double)s > v) v = 1.0 / (double)s;
-            r = v >= tol;
+            r = p.ind[s] >= tol;
             if (r) trail = s + RV_ADAPT_TRAIL;
             else r = s <= trail;
         }
         mask[s] = (unsigned char)r;
     }
-    /* the shells the propagation visits: from the first that meets the padded box */
-    long smin = 0;
-    if (!j->ortho)
-        for (int a = 0; a < 3; a++) smin += p.e0[a] < -1 ? -1 - p.e0[a] : (p.e0[a] > n[a] ? p.e0[a] - n[a] : 0);
     int any = 0, all = 1;
     for (long s = smin; s < p.nshell; s++) {
         any |= mask[s];

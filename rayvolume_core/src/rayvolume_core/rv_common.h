@@ -28,7 +28,8 @@ typedef struct {
 /* rv_adapt.c: what an adaptive build refines.  The settings and what was done. */
 struct rv_adapt_info {
     double tolerance;
-    const unsigned char *force;   /* tests and studies: per shell, 0/1 instead of the criterion (NULL: none) */
+    const unsigned char *force;   /* tests and studies: 0/1 per shell from the first one the build visits,
+                                   * instead of the criterion (NULL: none) */
     long nforce;
     long shells, refined_shells;  /* shells of the wavefront that meet the grid, and refined ones */
     long voxels, refined_voxels;  /* voxels of the grid, and those on refined shells */
