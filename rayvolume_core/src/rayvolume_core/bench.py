@@ -3,6 +3,7 @@
     python -m rayvolume_core.bench            # full study: three sizes, three scenes, three views, plots
     python -m rayvolume_core.bench --quick    # one scene at 64^3, one row per method, under 40 s
     python -m rayvolume_core.bench --floors   # the core issue's speed floors alone, about a minute
+    python -m rayvolume_core.bench --sizes 128x128x110   # the full study at chosen sizes only
 
 Times are the minimum of repeated runs with every core; errors are against the long-characteristics
 reference (on a random sample of voxels for the large grids).  A baseline pass (np.exp of the
@@ -23,6 +24,8 @@ from . import build, build_exact, cpu_count
 
 METHODS = [("linear", "linear", 1), ("cubic", "cubic", 1), ("subgrid-linear", "linear", 3),
            ("subgrid-cubic", "cubic", 3)]
+# subgrid="adaptive" at the default tolerance (docs/method.md, section 5, "Adaptive refinement")
+ADAPTIVE = [("adaptive-linear", "linear", "adaptive"), ("adaptive-cubic", "cubic", "adaptive")]
 PAPER_SECONDS = {"linear": 7.5, "cubic": 200.0, "subgrid-linear": 96.1, "subgrid-cubic": 284.7}
 PAPER_SIZE = (128, 128, 110)
 
@@ -100,20 +103,24 @@ def errors(c, t, ce, te, pts):
 
 
 def measure(ext, emi, view, repeat, samples):
+    """Rows (name, seconds, C rel. RMSE, t RMSE, t max, refined fraction): every method timed in
+    turn, repeat rounds, the minimum of each (a noisy host slows all of them alike)."""
     pts = sample_points(ext.shape, samples)
     t_exact = best_time(lambda: build_exact(ext, emi, points=pts, **view), 1)
     ce, te = build_exact(ext, emi, points=pts, **view)
     scale = 1.0 if pts is None else np.prod(ext.shape) / len(pts)
-    rows = []
-    for name, interp, sub in METHODS:
-        out = {}
-
-        def run():
-            out["r"] = build(ext, emi, interpolation=interp, subgrid=sub, **view)
-
-        sec = best_time(run, repeat)
-        rows.append((name, sec) + errors(*out["r"], ce, te, pts))
-    rows.append(("exact" if pts is None else "exact (est.)", t_exact * scale, 0.0, 0.0, 0.0))
+    methods = METHODS + ADAPTIVE
+    secs = {m[0]: math.inf for m in methods}
+    out, frac = {}, {}
+    for _ in range(repeat):
+        for name, interp, sub in methods:
+            st = {}
+            t0 = time.perf_counter()
+            out[name] = build(ext, emi, interpolation=interp, subgrid=sub, stats=st, **view)
+            secs[name] = min(secs[name], time.perf_counter() - t0)
+            frac[name] = st["refined_fraction"]
+    rows = [(name, secs[name]) + errors(*out[name], ce, te, pts) + (frac[name],) for name, _, _ in methods]
+    rows.append(("exact" if pts is None else "exact (est.)", t_exact * scale, 0.0, 0.0, 0.0, 0.0))
     return rows
 
 
@@ -151,19 +158,47 @@ def diffusion(shape=(48, 48, 48)):
 
 # ---- report ---------------------------------------------------------------------------------
 
-HEADER = (f"{'scene':<13} {'view':<21} {'size':<12} {'method':<15} {'ms':>10} {'x_base':>8} "
+HEADER = (f"{'scene':<13} {'view':<21} {'size':<12} {'method':<15} {'refined':>7} {'ms':>10} {'x_base':>8} "
           f"{'x_exact':>9} {'C_rel_rmse':>11} {'t_rmse':>9} {'t_max':>9} {'paper_s':>8} {'x_paper':>8}")
 
 
 def print_rows(scene, view, shape, rows, base):
     exact_t = rows[-1][1]
     size = "x".join(map(str, shape))
-    for name, sec, crel, trmse, tmax in rows:
+    for name, sec, crel, trmse, tmax, frac in rows:
         paper = PAPER_SECONDS.get(name) if tuple(shape) == PAPER_SIZE else None
-        print(f"{scene:<13} {view:<21} {size:<12} {name:<15} {sec * 1e3:>10.1f} {sec / base:>8.1f} "
+        print(f"{scene:<13} {view:<21} {size:<12} {name:<15} {frac:>7.2f} {sec * 1e3:>10.1f} {sec / base:>8.1f} "
               f"{exact_t / sec:>9.1f} {crel:>11.2e} {trmse:>9.2e} {tmax:>9.2e} "
               f"{(f'{paper:.1f}' if paper else '-'):>8} {(f'{paper / sec:.0f}' if paper else '-'):>8}")
     sys.stdout.flush()
+
+
+def adaptive_checks(scene, view, rows):
+    """Issue 20's floors for one bench row: adaptive-cubic against sub-grid + cubic and cubic.
+    -> list of (what, value, floor, met)."""
+    r = {row[0]: row for row in rows}
+    a, s, c = r["adaptive-cubic"], r["subgrid-cubic"], r["cubic"]
+    checks = []
+    for k, what in ((2, "C"), (3, "t")):
+        checks.append((f"{what} error / subgrid-cubic's", a[k] / max(s[k], 1e-30), 1.5))
+        if s[k] < 0.5 * c[k]:
+            checks.append((f"{what} error / cubic's", a[k] / max(c[k], 1e-30), 0.5))
+    floor = 0.4 if scene == "smooth cloud" else 0.7
+    checks.append(("time / subgrid-cubic's", a[1] / s[1], floor))
+    return [(w, v, f, v <= f) for w, v, f in checks]
+
+
+def print_adaptive_checks(results):
+    print("\nAdaptive refinement (issue 20's floors; adaptive-cubic at the default tolerance):")
+    allmet = True
+    for (scene, view, shape), rows in results.items():
+        checks = adaptive_checks(scene, view, rows)
+        allmet &= all(m for *_, m in checks)
+        frac = next(row[5] for row in rows if row[0] == "adaptive-cubic")
+        print(f"  {scene:<13} {view:<21} {'x'.join(map(str, shape)):<12} refined {frac:.2f}: "
+              + ", ".join(f"{w} {v:.2f} (<= {f:g}{'' if m else ' MISSED'})" for w, v, f, m in checks))
+    sys.stdout.flush()
+    return allmet
 
 
 def plot(results, spread, diff, out):
@@ -176,12 +211,14 @@ def plot(results, spread, diff, out):
         return
     os.makedirs(out, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    markers = {"linear": "o", "cubic": "s", "subgrid-linear": "^", "subgrid-cubic": "D"}
+    markers = {"linear": "o", "cubic": "s", "subgrid-linear": "^", "subgrid-cubic": "D", "adaptive-linear": "v",
+               "adaptive-cubic": "P"}
     for (scene, view, shape), rows in results.items():
         if scene != "smooth cloud" or view != "eye outside, oblique":
             continue
-        pts = [(r[1] * 1e3, r[2]) for r in rows if r[0] in markers]
-        for (name, *_), (ms, err) in zip(rows, pts):
+        named = [r for r in rows if r[0] in markers]
+        pts = [(r[1] * 1e3, r[2]) for r in named]
+        for (name, *_), (ms, err) in zip(named, pts):
             ax.loglog(ms, err, markers[name], color=f"C{list(markers).index(name)}",
                       label=name if shape == (64, 64, 64) else None)
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "-", color="0.8", lw=0.8, zorder=0)
@@ -216,7 +253,8 @@ def plot(results, spread, diff, out):
 # time ratios that must stay at or below their floor; then every method must be at least 100x faster
 # than the paper
 FLOORS = [("linear / baseline pass", 8.0), ("cubic / linear", 4.0), ("subgrid-linear / linear", 12.0),
-          ("subgrid-cubic / linear", 25.0)]
+          ("subgrid-cubic / linear", 25.0), ("adaptive-cubic / subgrid-cubic", 0.4),
+          ("adaptive-cubic (constant) / cubic (constant)", 1.2)]
 
 
 def floors(rounds=5):
@@ -224,16 +262,25 @@ def floors(rounds=5):
     baseline pass and each method in turn, so that a noisy machine slows all of them alike, then
     the minimum of each.  -> (times in seconds by name, rows of (what, ratio, floor, met))."""
     ext, emi = smooth_cloud(PAPER_SIZE)
+    # a medium that needs no refinement: constant, seen from inside
+    const_ext = np.full(PAPER_SIZE, float(ext.mean()), np.float32)
+    const_emi = np.ascontiguousarray(np.broadcast_to(emi.mean(axis=(0, 1, 2)), PAPER_SIZE + (3,)).astype(np.float32))
     view = views(PAPER_SIZE)["eye inside"]
-    times = {"baseline pass": [], **{m[0]: [] for m in METHODS}}
+    runs = [(name, ext, emi, interp, sub) for name, interp, sub in METHODS + ADAPTIVE[1:]]
+    runs += [("cubic (constant)", const_ext, const_emi, "cubic", 1),
+             ("adaptive-cubic (constant)", const_ext, const_emi, "cubic", "adaptive")]
+    times = {"baseline pass": [], **{r[0]: [] for r in runs}}
     for _ in range(rounds):
         times["baseline pass"].append(baseline(ext, emi))
-        for name, interp, sub in METHODS:
-            times[name].append(best_time(lambda: build(ext, emi, interpolation=interp, subgrid=sub, **view), 1))
+        for name, e, m, interp, sub in runs:
+            times[name].append(best_time(lambda: build(e, m, interpolation=interp, subgrid=sub, **view), 1))
     best = {k: min(v) for k, v in times.items()}
     ratio = {"linear / baseline pass": best["linear"] / best["baseline pass"]}
     for name in ("cubic", "subgrid-linear", "subgrid-cubic"):
         ratio[f"{name} / linear"] = best[name] / best["linear"]
+    for what, _ in FLOORS[4:]:
+        num, den = what.split(" / ")
+        ratio[what] = best[num] / best[den]
     rows = [(what, ratio[what], floor, ratio[what] <= floor) for what, floor in FLOORS]
     rows += [(f"paper / {name}", PAPER_SECONDS[name] / best[name], 100.0, PAPER_SECONDS[name] / best[name] >= 100.0)
              for name, _, _ in METHODS]
@@ -247,7 +294,7 @@ def print_floors(rounds=5):
     print("  " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in best.items()))
     for what, r, floor, met in rows:
         sign = ">=" if what.startswith("paper") else "<="
-        print(f"  {what:<26} {r:>8.2f}x   floor {sign} {floor:g}x   {'met' if met else 'NOT MET'}")
+        print(f"  {what:<46} {r:>8.2f}x   floor {sign} {floor:g}x   {'met' if met else 'NOT MET'}")
     sys.stdout.flush()
     return all(met for *_, met in rows)
 
@@ -263,6 +310,7 @@ def main(argv=None):
     ap.add_argument("--floors", action="store_true", help="the speed floors alone (paper's model, eye inside)")
     ap.add_argument("--out", default="out/bench", help="folder for the plots")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sizes", default=None, help="full study at these sizes only, e.g. 64x64x64,128x128x110")
     args = ap.parse_args(argv)
     print(f"rayvolume_core bench: {cpu_count()} threads; times are the minimum of repeated runs")
     if args.floors:
@@ -276,10 +324,14 @@ def main(argv=None):
         print(f"baseline pass (np.exp of extinction + copy of emission): {base * 1e3:.2f} ms")
         print(HEADER)
         # the whole grid for the reference (a few seconds at 64^3), so its row is the exact one
-        print_rows("smooth cloud", "eye outside, oblique", shape, measure(ext, emi, view, 2, 10**9), base)
+        rows = measure(ext, emi, view, 2, 10**9)
+        print_rows("smooth cloud", "eye outside, oblique", shape, rows, base)
+        print_adaptive_checks({("smooth cloud", "eye outside, oblique", shape): rows})
         return 0
 
     sizes = [(64, 64, 64), PAPER_SIZE, (256, 256, 256)]
+    if args.sizes:
+        sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")]
     results = {}
     print(HEADER)
     growth = {m[0]: [] for m in METHODS}
@@ -289,17 +341,19 @@ def main(argv=None):
         print(f"# {'x'.join(map(str, shape))}: baseline pass {base * 1e3:.2f} ms")
         for scene, (ext, emi) in scenes.items():
             for vname, view in views(shape).items():
-                if shape == sizes[-1] and (scene != "smooth cloud"):
+                if shape == (256, 256, 256) and scene != "smooth cloud":
                     continue
-                rows = measure(ext, emi, view, 1 if shape == sizes[-1] else args.repeat, 20000)
+                rows = measure(ext, emi, view, 1 if shape == (256, 256, 256) else args.repeat, 20000)
                 results[(scene, vname, shape)] = rows
                 print_rows(scene, vname, shape, rows, base)
                 if scene == "smooth cloud" and vname == "eye inside":
                     for r in rows[:4]:
                         growth[r[0]].append(r[1])
-    print("\nTime growth with voxel count N (fitted exponent of N, smooth cloud, eye inside):")
-    for name, times in growth.items():
-        print(f"  {name:<15} N^{fit_exponent(sizes, times):.2f}")
+    if len(sizes) > 1:
+        print("\nTime growth with voxel count N (fitted exponent of N, smooth cloud, eye inside):")
+        for name, times in growth.items():
+            print(f"  {name:<15} N^{fit_exponent(sizes, times):.2f}")
+    print_adaptive_checks(results)
     spread, res, src, eye = diffusion()
     print("\nDiffusion of one bright voxel: RMS spread (voxels) perpendicular to its ray, k shells past it")
     print(f"  {'method':<15} " + " ".join(f"k={k:<5}" for k in (2, 5, 10, 20)))

@@ -21,79 +21,123 @@
 
 #define RV_ADAPT_TRAIL 2
 
+#define RV_ADAPT_GAP 6        /* shorter runs of unrefined shells between refined ones are refined:
+                                 * each switch back to the sub-grid costs about as much as five of
+                                 * its shells (the points between the voxels interpolated, scalar) */
+
 typedef struct {
     int entry[3][2];         /* per axis: the low / high face is one rays enter through */
     long e0[3];
     int k, sg;               /* orthographic sweep axis and direction */
-    double h, psimax;
     long nshell;
-    float *ind;              /* per thread: nshell floats */
+    float *dp, *de;          /* per thread: nshell maxima of the two second differences */
     long *count;             /* per thread: nshell voxel counts */
+    float *psimax;           /* per thread */
 } plan_arg;
 
-static inline long shell_of(const rv_job *j, const plan_arg *p, long x, long y, long z)
+/* The neighbour row of a voxel row along one axis: the row itself where it exists, zeros where
+ * the face is one rays enter through, else the reflection 2 c - other (a second difference of 0). */
+static const float *side_row(const float *nb, int entry, const float *c, const float *other, float *tmp,
+                             const float *zero, long nz)
 {
-    if (!j->ortho) return labs(x - p->e0[0]) + labs(y - p->e0[1]) + labs(z - p->e0[2]);
-    const long c[3] = {x, y, z};
-    const long nk = p->k == 0 ? j->nx : (p->k == 1 ? j->ny : j->nz);
-    return p->sg > 0 ? c[p->k] + 1 : nk - c[p->k];
+    if (nb) return nb;
+    if (entry) return zero;
+    if (!other) return c;        /* (one voxel along the axis) */
+    for (long z = 0; z < nz; z++) tmp[z] = 2.0f * c[z] - other[z];
+    return tmp;
 }
 
-static inline float lum(const rv_cell *c)
+/* |l + r - 2 c| of one row along x or y, max into d; l, r rows as side_row gives them. */
+static void d2_rows(const float *l, const float *r, const float *c, float *d, long nz)
 {
-    return c->psi[0] + c->psi[1] + c->psi[2];
+    for (long z = 0; z < nz; z++) {
+        float v = fabsf(l[z] + r[z] - 2.0f * c[z]);
+        d[z] = v > d[z] ? v : d[z];
+    }
+}
+
+/* The same along the row (z), with the row's ends as the faces. */
+static void d2_along(const float *c, float *d, long nz, const int entry[2])
+{
+    for (long z = 1; z + 1 < nz; z++) {
+        float v = fabsf(c[z - 1] + c[z + 1] - 2.0f * c[z]);
+        d[z] = v > d[z] ? v : d[z];
+    }
+    if (nz == 1) {
+        if (entry[0] || entry[1]) d[0] = fmaxf(d[0], (entry[0] && entry[1] ? 2.0f : 1.0f) * c[0]);
+        return;
+    }
+    /* an end: zero outside where rays enter there, else no second difference */
+    if (entry[0]) d[0] = fmaxf(d[0], fabsf(c[1] - 2.0f * c[0]));
+    if (entry[1]) d[nz - 1] = fmaxf(d[nz - 1], fabsf(c[nz - 2] - 2.0f * c[nz - 1]));
 }
 
 static void plan_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 {
     (void)bar;
     plan_arg *p = argp;
-    float *ind = p->ind + (size_t)tid * p->nshell;
+    float *dpm = p->dp + (size_t)tid * p->nshell, *dem = p->de + (size_t)tid * p->nshell;
     long *count = p->count + (size_t)tid * p->nshell;
-    const float h = (float)p->h, inv_psi = p->psimax > 0.0 ? (float)(1.0 / p->psimax) : 0.0f;
-    const size_t sx = (size_t)j->py * j->pz, sy = (size_t)j->pz;
-    for (long x = (long)j->nx * tid / nth; x < (long)j->nx * (tid + 1) / nth; x++)
-        for (long y = 0; y < j->ny; y++) {
-            size_t q = rv_idx(j, x, y, 0);
-            for (long z = 0; z < j->nz; z++, q++) {
-                const rv_cell *c = &j->cells[q];
-                const size_t st[3] = {sx, sy, 1};
-                const long at[3] = {x, y, z}, na[3] = {j->nx, j->ny, j->nz};
-                float d2p = 0.0f, d2e = 0.0f;
-                for (int a = 0; a < 3; a++) {
-                    if ((at[a] == 0 && !p->entry[a][0]) || (at[a] == na[a] - 1 && !p->entry[a][1])) continue;
-                    const rv_cell *l = c - st[a], *r = c + st[a];
-                    float dp = fabsf(l->phi + r->phi - 2.0f * c->phi);
-                    float de = fabsf(lum(l) + lum(r) - 2.0f * lum(c));
-                    d2p = dp > d2p ? dp : d2p;
-                    d2e = de > d2e ? de : d2e;
+    const long nx = j->nx, ny = j->ny, nz = j->nz;
+    const float *ext = j->src_ext, *emi = j->src_emi;
+    /* per row: the emission sums of the row and its four neighbours, the two maxima, scratch */
+    float *buf = malloc(12 * (size_t)nz * sizeof(float));
+    float psimax = 0.0f;
+    if (!buf) {
+        p->psimax[tid] = -1.0f;
+        return;
+    }
+    float *zero = buf, *tmp = buf + nz, *dp = buf + 2 * nz, *de = buf + 3 * nz, *lc = buf + 4 * nz;
+    float *lum[4] = {buf + 5 * nz, buf + 6 * nz, buf + 7 * nz, buf + 8 * nz};
+    float *tmp2 = buf + 9 * nz;
+    memset(zero, 0, (size_t)nz * sizeof(float));
+    for (long x = nx * tid / nth; x < nx * (tid + 1) / nth; x++)
+        for (long y = 0; y < ny; y++) {
+            const long v = (x * ny + y) * nz;
+            const float *c = ext + v;
+            const float *xm = x > 0 ? c - ny * nz : NULL, *xp = x + 1 < nx ? c + ny * nz : NULL;
+            const float *ym = y > 0 ? c - nz : NULL, *yp = y + 1 < ny ? c + nz : NULL;
+            for (long z = 0; z < nz; z++) dp[z] = de[z] = 0.0f;
+            /* extinction */
+            d2_rows(side_row(xm, p->entry[0][0], c, xp, tmp, zero, nz), side_row(xp, p->entry[0][1], c, xm, tmp2, zero, nz),
+                    c, dp, nz);
+            d2_rows(side_row(ym, p->entry[1][0], c, yp, tmp, zero, nz), side_row(yp, p->entry[1][1], c, ym, tmp2, zero, nz),
+                    c, dp, nz);
+            d2_along(c, dp, nz, p->entry[2]);
+            /* emission, channels summed */
+            const long nb[4] = {x > 0 ? v - ny * nz : -1, x + 1 < nx ? v + ny * nz : -1, y > 0 ? v - nz : -1,
+                                y + 1 < ny ? v + nz : -1};
+            for (long z = 0; z < nz; z++) {
+                lc[z] = emi[3 * (v + z)] + emi[3 * (v + z) + 1] + emi[3 * (v + z) + 2];
+                psimax = lc[z] > psimax ? lc[z] : psimax;
+            }
+            for (int q = 0; q < 4; q++)
+                if (nb[q] >= 0)
+                    for (long z = 0; z < nz; z++)
+                        lum[q][z] = emi[3 * (nb[q] + z)] + emi[3 * (nb[q] + z) + 1] + emi[3 * (nb[q] + z) + 2];
+            const float *L[4];
+            for (int q = 0; q < 4; q++) L[q] = nb[q] >= 0 ? lum[q] : NULL;
+            d2_rows(side_row(L[0], p->entry[0][0], lc, L[1], tmp, zero, nz), side_row(L[1], p->entry[0][1], lc, L[0], tmp2, zero, nz),
+                    lc, de, nz);
+            d2_rows(side_row(L[2], p->entry[1][0], lc, L[3], tmp, zero, nz), side_row(L[3], p->entry[1][1], lc, L[2], tmp2, zero, nz),
+                    lc, de, nz);
+            d2_along(lc, de, nz, p->entry[2]);
+            /* into the shells */
+            for (long z = 0; z < nz; z++) {
+                long n;
+                if (!j->ortho) n = labs(x - p->e0[0]) + labs(y - p->e0[1]) + labs(z - p->e0[2]);
+                else {
+                    const long cc[3] = {x, y, z}, nk = p->k == 0 ? nx : (p->k == 1 ? ny : nz);
+                    n = p->sg > 0 ? cc[p->k] + 1 : nk - cc[p->k];
                 }
-                float v = d2p * h;
-                float e = d2e * inv_psi;
-                v = e > v ? e : v;
-                if (!(v < 1e30f)) v = 1e30f;
-                long n = shell_of(j, p, x, y, z);
                 if (n < 0 || n >= p->nshell) continue;
-                if (v > ind[n]) ind[n] = v;
+                dpm[n] = dp[z] > dpm[n] ? dp[z] : dpm[n];
+                dem[n] = de[z] > dem[n] ? de[z] : dem[n];
                 count[n]++;
             }
         }
-}
-
-static void psimax_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
-{
-    (void)bar;
-    double *out = argp;
-    float mx = 0.0f;
-    for (long x = (long)j->nx * tid / nth; x < (long)j->nx * (tid + 1) / nth; x++)
-        for (long y = 0; y < j->ny; y++) {
-            const rv_cell *c = &j->cells[rv_idx(j, x, y, 0)];
-            for (long z = 0; z < j->nz; z++) {
-                float v = lum(&c[z]);
-                mx = v > mx ? v : mx;
-            }
-        }
-    out[tid] = mx;
+    p->psimax[tid] = psimax;
+    free(buf);
 }
 
 int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
@@ -126,23 +170,34 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
     }
     double hh = j->g[0] > j->g[4] ? j->g[0] : j->g[4];
     hh = j->g[8] > hh ? j->g[8] : hh;
-    p.h = sqrt(hh);
+    const double h = sqrt(hh);
     int nth = j->nthreads > 256 ? 256 : j->nthreads;
     if (j->nx < nth) nth = 1;
     unsigned char *mask = calloc((size_t)p.nshell, 1);
-    p.ind = calloc((size_t)nth * p.nshell, sizeof(float));
+    float *ind = calloc((size_t)p.nshell, sizeof(float));
+    float pm[256];
+    p.psimax = pm;
+    p.dp = calloc((size_t)nth * p.nshell, sizeof(float));
+    p.de = calloc((size_t)nth * p.nshell, sizeof(float));
     p.count = calloc((size_t)nth * p.nshell, sizeof(long));
-    double pm[256];
-    if (!mask || !p.ind || !p.count || rv_parallel(j, nth, psimax_task, pm) != 0) goto fail;
-    p.psimax = 0.0;
-    for (int t = 0; t < nth; t++) p.psimax = pm[t] > p.psimax ? pm[t] : p.psimax;
-    if (rv_parallel(j, nth, plan_task, &p) != 0) goto fail;
+    if (!mask || !ind || !p.dp || !p.de || !p.count || rv_parallel(j, nth, plan_task, &p) != 0) goto fail;
+    double psimax = 0.0;
+    for (int t = 0; t < nth; t++) {
+        if (pm[t] < 0.0f) goto fail;
+        psimax = pm[t] > psimax ? pm[t] : psimax;
+    }
     for (int t = 1; t < nth; t++)
         for (long s = 0; s < p.nshell; s++) {
-            float v = p.ind[(size_t)t * p.nshell + s];
-            p.ind[s] = v > p.ind[s] ? v : p.ind[s];
-            p.count[s] += p.count[(size_t)t * p.nshell + s];
+            size_t q = (size_t)t * p.nshell + s;
+            p.dp[s] = p.dp[q] > p.dp[s] ? p.dp[q] : p.dp[s];
+            p.de[s] = p.de[q] > p.de[s] ? p.de[q] : p.de[s];
+            p.count[s] += p.count[q];
         }
+    for (long s = 0; s < p.nshell; s++) {
+        double v = p.dp[s] * h, e = psimax > 0.0 ? p.de[s] / psimax : 0.0;
+        v = e > v ? e : v;
+        ind[s] = v < 1e30 ? (float)v : 1e30f;
+    }
     /* the shells the propagation visits: from the first that meets the padded box */
     long smin = 0;
     if (!j->ortho)
@@ -154,11 +209,20 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
         if (info->force) r = s >= smin && s - smin < info->nforce && info->force[s - smin];
         else if (tol <= 0.0) r = 1;
         else {
-            r = p.ind[s] >= tol;
+            r = ind[s] >= tol;
             if (r) trail = s + RV_ADAPT_TRAIL;
             else r = s <= trail;
         }
         mask[s] = (unsigned char)r;
+    }
+    if (!info->force) {
+        /* close short gaps between refined runs (RV_ADAPT_GAP) */
+        long last = -1;
+        for (long s = 0; s < p.nshell; s++) {
+            if (!mask[s]) continue;
+            if (last >= 0 && s - last - 1 > 0 && s - last - 1 < RV_ADAPT_GAP) memset(mask + last + 1, 1, (size_t)(s - last - 1));
+            last = s;
+        }
     }
     int any = 0, all = 1;
     for (long s = smin; s < p.nshell; s++) {
@@ -176,14 +240,18 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
             info->refined_voxels += p.count[s];
         }
     }
-    free(p.ind);
+    free(ind);
+    free(p.dp);
+    free(p.de);
     free(p.count);
     j->refine = mask;
     j->nrefine = p.nshell;
     return 0;
 fail:
     free(mask);
-    free(p.ind);
+    free(ind);
+    free(p.dp);
+    free(p.de);
     free(p.count);
     return -1;
 }
