@@ -218,25 +218,24 @@ def shell_of(shape, eye):
 
 
 @pytest.mark.parametrize("interp", INTERPS)
-def test_no_seam_where_the_refined_shells_end(interp):
-    """A sharp emitting slab that ends inside the grid, in a smooth fog: the criterion refines the
-    shells through the slab and stops after them.  Across the last refined shell and the first
-    unrefined one, the error must not jump by more than the unrefined method's own error there
+def test_no_seam_where_the_refined_shells_begin(interp):
+    """A sharp emitting slab inside a thin smooth fog, the eye outside the far corner: the shells before the
+    slab stay on the voxel lattice, the rest are refined.  Across the last unrefined shell and the
+    first refined one, the error must not jump by more than the unrefined method's own error there
     (both compared with the exact reference, over the voxel pairs across that boundary)."""
     shape = (26, 24, 22)
     ext, emi = local_volume(shape)
-    eye = (2.3, 3.4, 2.8)                        # the slab: shells 6 to 24 from the eye
+    eye = (27.1, 20.2, 18.3)                     # beyond the far corner: the slab from shell 35 on
     st = {}
     c, t = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid="adaptive", tolerance=0.05, stats=st)
-    assert 0.0 < st["refined_fraction"] < 0.9
+    assert 0.0 < st["refined_fraction"] < 0.95
     c1, t1 = rc.build(ext, emi, eye=eye, interpolation=interp)
     ce, te = rc.build_exact(ext, emi, eye=eye)
     n = shell_of(shape, eye)
-    # the last refined shell: the first n past the slab where adaptive stops matching sub-grid 3
-    c3, _ = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid=3)
-    same = [np.array_equal(c[n == k], c3[n == k]) for k in range(n.max() + 1)]
-    last = max(k for k in range(n.max() + 1) if same[k] and all(same[: k + 1]))
-    assert 20 <= last < n.max() - 5
+    # the first refined shell: the first where the result leaves the voxel lattice's (beyond
+    # rounding: linear's plain build runs in slab order, its unrefined shells here shell by shell)
+    first = min(k for k in range(n.max() + 1) if not np.allclose(c[n == k], c1[n == k], rtol=1e-5, atol=1e-7))
+    assert 30 <= first <= 38
     lum, lume, lum1 = c.sum(-1), ce.sum(-1), c1.sum(-1)
     jumps_c, jumps_t, own_c, own_t = [], [], [], []
     for ax in range(3):
@@ -245,7 +244,7 @@ def test_no_seam_where_the_refined_shells_end(interp):
         sl_a[ax], sl_b[ax] = slice(0, -1), slice(1, None)
         a, b = tuple(sl_a), tuple(sl_b)
         for p, q in ((a, b), (b, a)):
-            pair = (n[p] == last) & (n[q] == last + 1)
+            pair = (n[p] == first - 1) & (n[q] == first)
             jumps_c.append(((lum[q] - lume[q]) - (lum[p] - lume[p]))[pair])
             jumps_t.append(((t[q] - te[q]) - (t[p] - te[p]))[pair])
             own_c.append(np.maximum(abs(lum1[q] - lume[q]), abs(lum1[p] - lume[p]))[pair])
@@ -254,3 +253,9 @@ def test_no_seam_where_the_refined_shells_end(interp):
     assert len(jc) > 50
     assert np.sqrt((jc**2).mean()) <= np.sqrt((oc**2).mean())
     assert np.sqrt((jt**2).mean()) <= np.sqrt((ot**2).mean())
+    # and the refined shells then come within issue 20's 1.5x of the sub-grid's error there (what
+    # is left is the lead-in's own error, carried in), well below the voxel lattice's
+    c3, _ = rc.build(ext, emi, eye=eye, interpolation=interp, subgrid=3)
+    far = n >= first
+    ea, e3, e1 = (rel_rmse(x[far], ce[far]) for x in (c, c3, c1))
+    assert ea <= 1.5 * e3 and ea <= 0.5 * e1

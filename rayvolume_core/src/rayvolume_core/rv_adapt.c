@@ -10,20 +10,18 @@
  * each the largest along the three axes.  At a face of the grid the zero medium outside counts
  * only where rays enter through that face (the eye beyond it, or the orthographic view going in
  * through it): elsewhere no ray crosses the drop before it reaches the voxels.  A shell's
- * indicator is the largest of its voxels', and it is refined when that reaches the tolerance,
- * together with the RV_ADAPT_TRAIL shells after it (the sharp image such a shell leaves in C and t
- * keeps diffusing on the shells right behind it).  Alternatives measured (per-shell means, an
- * a-posteriori indicator from a plain cubic pass, the shells nearest the eye first): docs/method.md. */
+ * indicator is the largest of its voxels'.  Refined: every shell from the first whose indicator
+ * reaches the tolerance to the last.  Not only the flagged ones: a sharp feature leaves a sharp
+ * image in C and t on every shell behind it, and a voxel-lattice shell re-interpolates that image
+ * (measured: refining runs of flagged shells with two after each left 3-35x the sub-grid's
+ * error, refining to the end 1.0-1.5x); what the voxel lattice may keep is the lead-in, the
+ * shells before the wavefront meets anything sharp, where C and t are smooth.  Alternatives
+ * measured (per-shell means, an a-posteriori indicator from a plain cubic pass, the shells nearest
+ * the eye first, runs with a trail): docs/method.md, section 5. */
 #include <stdlib.h>
 #include <string.h>
 
 #include "rv_common.h"
-
-#define RV_ADAPT_TRAIL 2
-
-#define RV_ADAPT_GAP 6        /* shorter runs of unrefined shells between refined ones are refined:
-                                 * each switch back to the sub-grid costs about as much as five of
-                                 * its shells (the points between the voxels interpolated, scalar) */
 
 typedef struct {
     int entry[3][2];         /* per axis: the low / high face is one rays enter through */
@@ -203,25 +201,13 @@ int rv_adapt_plan(rv_job *j, rv_adapt_info *info)
     if (!j->ortho)
         for (int a = 0; a < 3; a++) smin += p.e0[a] < -1 ? -1 - p.e0[a] : (p.e0[a] > n[a] ? p.e0[a] - n[a] : 0);
     const double tol = info->tolerance;
-    long trail = -1;
+    int on = 0;
     for (long s = 0; s < p.nshell; s++) {
-        int r;
-        if (info->force) r = s >= smin && s - smin < info->nforce && info->force[s - smin];
-        else if (tol <= 0.0) r = 1;
+        if (info->force) mask[s] = s >= smin && s - smin < info->nforce && info->force[s - smin];
         else {
-            r = ind[s] >= tol;
-            if (r) trail = s + RV_ADAPT_TRAIL;
-            else r = s <= trail;
-        }
-        mask[s] = (unsigned char)r;
-    }
-    if (!info->force) {
-        /* close short gaps between refined runs (RV_ADAPT_GAP) */
-        long last = -1;
-        for (long s = 0; s < p.nshell; s++) {
-            if (!mask[s]) continue;
-            if (last >= 0 && s - last - 1 > 0 && s - last - 1 < RV_ADAPT_GAP) memset(mask + last + 1, 1, (size_t)(s - last - 1));
-            last = s;
+            /* tolerance 0: every shell (also those without medium) */
+            on |= s >= smin && (tol <= 0.0 || ind[s] >= tol);
+            mask[s] = (unsigned char)on;
         }
     }
     int any = 0, all = 1;
