@@ -26,7 +26,7 @@ def test_quick_bench_prints_a_row_per_method():
     err = {k: float(v[-5]) for k, v in rows.items()}
     ms = {k: float(v[-8]) for k, v in rows.items()}
     assert err["subgrid-cubic"] < err["subgrid-linear"] < err["linear"]
-    assert err["subgrid-cubic"] <= err["adaptive-cubic"] <= err["cubic"]
+    assert err["adaptive-cubic"] <= 1.5 * err["subgrid-cubic"] and err["adaptive-cubic"] < err["cubic"]
     assert err["exact"] == 0.0
     refined = {k: float(v[-9]) for k, v in rows.items()}
     assert refined["subgrid-cubic"] == 1.0 and refined["cubic"] == 0.0 and 0.0 <= refined["adaptive-cubic"] <= 1.0

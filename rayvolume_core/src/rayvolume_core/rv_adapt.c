@@ -2,11 +2,11 @@
  * (docs/method.md, section 5, "Adaptive refinement").
  *
  * A-priori, per voxel, from the medium alone (no pass of the propagator): the voxel-lattice
- * scheme's error comes from interpolating C and t across the lattice, and their curvature across
- * a shell follows the medium's.  The indicator of a voxel is the larger of
- *   |second difference of the extinction| x h    (change of optical depth per voxel, h the longest
- *                                                 index step in world units),
- *   |second difference of the emission| / max emission over the grid   (channels summed),
+ * scheme is exact in a homogeneous medium (the radial correction), and its error grows from where
+ * the medium varies across the lattice.  The indicator of a voxel is the larger of
+ *   |difference of the extinction to a neighbour| x h   (change of optical depth per voxel, h the
+ *                                                        longest index step in world units),
+ *   |difference of the emission to a neighbour| / max emission over the grid   (channels summed),
  * each the largest along the three axes.  At a face of the grid the zero medium outside counts
  * only where rays enter through that face (the eye beyond it, or the orthographic view going in
  * through it): elsewhere no ray crosses the drop before it reaches the voxels.  A shell's
@@ -14,8 +14,10 @@
  * reaches the tolerance to the last.  Not only the flagged ones: a sharp feature leaves a sharp
  * image in C and t on every shell behind it, and a voxel-lattice shell re-interpolates that image
  * (measured: refining runs of flagged shells with two after each left 3-35x the sub-grid's
- * error, refining to the end 1.0-1.5x); what the voxel lattice may keep is the lead-in, the
- * shells before the wavefront meets anything sharp, where C and t are smooth.  Alternatives
+ * error, refining to the end 1.0-1.5x; second differences instead of first ones missed the
+ * smooth gradients around an eye inside a cloud: 8x the sub-grid's error).  What the voxel
+ * lattice keeps is the lead-in, the shells before the wavefront meets any variation of the
+ * medium, where C and t vary only radially or not at all.  Alternatives
  * measured (per-shell means, an a-posteriori indicator from a plain cubic pass, the shells nearest
  * the eye first, runs with a trail): docs/method.md, section 5. */
 #include <stdlib.h>
@@ -28,13 +30,13 @@ typedef struct {
     long e0[3];
     int k, sg;               /* orthographic sweep axis and direction */
     long nshell;
-    float *dp, *de;          /* per thread: nshell maxima of the two second differences */
+    float *dp, *de;          /* per thread: nshell maxima of the two differences */
     long *count;             /* per thread: nshell voxel counts */
     float *psimax;           /* per thread */
 } plan_arg;
 
 /* The neighbour row of a voxel row along one axis: the row itself where it exists, zeros where
- * the face is one rays enter through, else the reflection 2 c - other (a second difference of 0). */
+ * the face is one rays enter through, else the reflection 2 c - other (no difference of its own). */
 static const float *side_row(const float *nb, int entry, const float *c, const float *other, float *tmp,
                              const float *zero, long nz)
 {
@@ -45,29 +47,27 @@ static const float *side_row(const float *nb, int entry, const float *c, const f
     return tmp;
 }
 
-/* |l + r - 2 c| of one row along x or y, max into d; l, r rows as side_row gives them. */
-static void d2_rows(const float *l, const float *r, const float *c, float *d, long nz)
+/* max(|l - c|, |r - c|) of one row along x or y, max into d; l, r rows as side_row gives them. */
+static void d1_rows(const float *l, const float *r, const float *c, float *d, long nz)
 {
     for (long z = 0; z < nz; z++) {
-        float v = fabsf(l[z] + r[z] - 2.0f * c[z]);
+        float a = fabsf(l[z] - c[z]), b = fabsf(r[z] - c[z]);
+        float v = a > b ? a : b;
         d[z] = v > d[z] ? v : d[z];
     }
 }
 
 /* The same along the row (z), with the row's ends as the faces. */
-static void d2_along(const float *c, float *d, long nz, const int entry[2])
+static void d1_along(const float *c, float *d, long nz, const int entry[2])
 {
-    for (long z = 1; z + 1 < nz; z++) {
-        float v = fabsf(c[z - 1] + c[z + 1] - 2.0f * c[z]);
+    for (long z = 0; z + 1 < nz; z++) {
+        float v = fabsf(c[z + 1] - c[z]);
         d[z] = v > d[z] ? v : d[z];
+        d[z + 1] = v > d[z + 1] ? v : d[z + 1];
     }
-    if (nz == 1) {
-        if (entry[0] || entry[1]) d[0] = fmaxf(d[0], (entry[0] && entry[1] ? 2.0f : 1.0f) * c[0]);
-        return;
-    }
-    /* an end: zero outside where rays enter there, else no second difference */
-    if (entry[0]) d[0] = fmaxf(d[0], fabsf(c[1] - 2.0f * c[0]));
-    if (entry[1]) d[nz - 1] = fmaxf(d[nz - 1], fabsf(c[nz - 2] - 2.0f * c[nz - 1]));
+    /* an end: zero outside where rays enter there, else nothing */
+    if (entry[0]) d[0] = fmaxf(d[0], c[0]);
+    if (entry[1]) d[nz - 1] = fmaxf(d[nz - 1], c[nz - 1]);
 }
 
 static void plan_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
@@ -97,11 +97,11 @@ static void plan_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
             const float *ym = y > 0 ? c - nz : NULL, *yp = y + 1 < ny ? c + nz : NULL;
             for (long z = 0; z < nz; z++) dp[z] = de[z] = 0.0f;
             /* extinction */
-            d2_rows(side_row(xm, p->entry[0][0], c, xp, tmp, zero, nz), side_row(xp, p->entry[0][1], c, xm, tmp2, zero, nz),
+            d1_rows(side_row(xm, p->entry[0][0], c, xp, tmp, zero, nz), side_row(xp, p->entry[0][1], c, xm, tmp2, zero, nz),
                     c, dp, nz);
-            d2_rows(side_row(ym, p->entry[1][0], c, yp, tmp, zero, nz), side_row(yp, p->entry[1][1], c, ym, tmp2, zero, nz),
+            d1_rows(side_row(ym, p->entry[1][0], c, yp, tmp, zero, nz), side_row(yp, p->entry[1][1], c, ym, tmp2, zero, nz),
                     c, dp, nz);
-            d2_along(c, dp, nz, p->entry[2]);
+            d1_along(c, dp, nz, p->entry[2]);
             /* emission, channels summed */
             const long nb[4] = {x > 0 ? v - ny * nz : -1, x + 1 < nx ? v + ny * nz : -1, y > 0 ? v - nz : -1,
                                 y + 1 < ny ? v + nz : -1};
@@ -115,11 +115,11 @@ static void plan_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
                         lum[q][z] = emi[3 * (nb[q] + z)] + emi[3 * (nb[q] + z) + 1] + emi[3 * (nb[q] + z) + 2];
             const float *L[4];
             for (int q = 0; q < 4; q++) L[q] = nb[q] >= 0 ? lum[q] : NULL;
-            d2_rows(side_row(L[0], p->entry[0][0], lc, L[1], tmp, zero, nz), side_row(L[1], p->entry[0][1], lc, L[0], tmp2, zero, nz),
+            d1_rows(side_row(L[0], p->entry[0][0], lc, L[1], tmp, zero, nz), side_row(L[1], p->entry[0][1], lc, L[0], tmp2, zero, nz),
                     lc, de, nz);
-            d2_rows(side_row(L[2], p->entry[1][0], lc, L[3], tmp, zero, nz), side_row(L[3], p->entry[1][1], lc, L[2], tmp2, zero, nz),
+            d1_rows(side_row(L[2], p->entry[1][0], lc, L[3], tmp, zero, nz), side_row(L[3], p->entry[1][1], lc, L[2], tmp2, zero, nz),
                     lc, de, nz);
-            d2_along(lc, de, nz, p->entry[2]);
+            d1_along(lc, de, nz, p->entry[2]);
             /* into the shells */
             for (long z = 0; z < nz; z++) {
                 long n;
