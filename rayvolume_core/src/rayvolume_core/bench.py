@@ -213,6 +213,7 @@ def plot(results, spread, diff, out):
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     markers = {"linear": "o", "cubic": "s", "subgrid-linear": "^", "subgrid-cubic": "D", "adaptive-linear": "v",
                "adaptive-cubic": "P"}
+    plotted = [k[2] for k in results if k[0] == "smooth cloud" and k[1] == "eye outside, oblique"]
     for (scene, view, shape), rows in results.items():
         if scene != "smooth cloud" or view != "eye outside, oblique":
             continue
@@ -220,7 +221,7 @@ def plot(results, spread, diff, out):
         pts = [(r[1] * 1e3, r[2]) for r in named]
         for (name, *_), (ms, err) in zip(named, pts):
             ax.loglog(ms, err, markers[name], color=f"C{list(markers).index(name)}",
-                      label=name if shape == (64, 64, 64) else None)
+                      label=name if shape == plotted[0] else None)
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "-", color="0.8", lw=0.8, zorder=0)
         ax.annotate("x".join(map(str, shape)), pts[0], textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.set_xlabel("build time (ms, %d threads)" % cpu_count())

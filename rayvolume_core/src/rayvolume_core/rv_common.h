@@ -60,8 +60,8 @@ typedef struct {
     float *stage;            /* perspective sub-grid: each voxel's (C, t) as 4 floats in output order, in
                               * the cells' other half, written where its octant reaches it and copied
                               * to the outputs at the end (one scattered cache line per voxel, not two) */
-    int adapt;               /* adaptive build with refined and unrefined shells: every shell's results
-                              * end in the cells (rv_put_voxel writes nothing) */
+    int adapt;               /* adaptive build with refined and unrefined shells: refined shells' voxels
+                              * are staged (j->stage, its own array), unrefined ones stay in the cells */
     const unsigned char *refine;   /* adaptive: per shell n (perspective: L1 distance from the lattice
                                     * point nearest the eye; orthographic: slice along the sweep, the
                                     * padding slice first), 1 where it runs on the sub-grid */
@@ -74,7 +74,6 @@ typedef struct {
 /* The result of output voxel v (unpadded, flat). */
 static inline void rv_put_voxel(rv_job *j, long v, const float c[3], float t)
 {
-    if (j->adapt) return;    /* (copied from the face arrays into the cells shell by shell) */
     float *o = j->stage ? j->stage + 4 * v : NULL;
     if (o) {
         memcpy(o, c, 3 * sizeof(float));

@@ -220,25 +220,31 @@ static int run_adaptive(rv_job *j)
     rv_adapt_info *info = j->ainfo;
     if (rv_adapt_plan(j, info) != 0) return -1;
     int rc = 0;
-    float *med = NULL;
+    float *med = NULL, *stage = NULL;
     if (info->mode != 1 && !j->ortho) {
         size_t ncell = (size_t)j->px * j->py * j->pz;
         med = rv_alloc_lines(ncell * 4 * sizeof(float));
-        if (!med) {
+        /* a mix stages its refined voxels (rv_put_voxel) in an array of their own */
+        if (info->mode == RV_SUB_ADAPTIVE) stage = rv_alloc_lines((size_t)j->nx * j->ny * j->nz * 4 * sizeof(float));
+        if (!med || (info->mode == RV_SUB_ADAPTIVE && !stage)) {
+            rv_free_lines(med);
+            rv_free_lines(stage);
             rv_adapt_free(j);
             return -1;
         }
         for (size_t q = 0; q < ncell; q++) memcpy(med + 4 * q, &j->cells[q].phi, 4 * sizeof(float));
     }
     j->med = med;
-    j->stage = NULL;
+    j->stage = stage;
     j->subgrid = info->mode == RV_SUB_ADAPTIVE ? 3 : info->mode;
     j->adapt = info->mode == RV_SUB_ADAPTIVE;
     rc = j->ortho ? rv_run_ortho(j) : rv_run_persp(j);
     j->adapt = 0;
     j->med = NULL;
+    j->stage = NULL;
     j->subgrid = RV_SUB_ADAPTIVE;
     rv_free_lines(med);
+    rv_free_lines(stage);
     rv_adapt_free(j);
     return rc;
 }

@@ -835,8 +835,8 @@ static void sub_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
 
 /* ---- adaptive refinement (docs/method.md, section 5, "Adaptive"): shells flagged in j->refine
  * run on the sub-grid's lattice, the others on the voxel lattice, one wavefront carried across:
- * a refined shell's voxels are copied into the cells (C, t, distance) for the outputs and for a
- * voxel-lattice shell after it; before a refined shell that follows a voxel-lattice one, the
+ * a refined shell's voxels are staged for the outputs as the sub-grid's are, and copied into the
+ * cells (C, t, distance) where a voxel-lattice shell follows it; before a refined shell that follows a voxel-lattice one, the
  * previous shell's sub-lattice points are interpolated from its voxels on the voxel lattice
  * (the voxel method's own stencil, step length 0), which is what that method would have used. */
 
@@ -957,13 +957,26 @@ static void adaptive_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *ar
         }
         sub_shell(j, sa, n, tid, nth, &sw);
         rv_barrier_wait(bar);
-        /* (the next refined shell reads only the face arrays: no barrier needed before it) */
-        copy_shell(j, sa, n, tid, nth);
-        if (n == g->nmax || !shell_refined(j, n + 1)) rv_barrier_wait(bar);
+        if (n < g->nmax && !shell_refined(j, n + 1)) {
+            /* the voxel-lattice shell after it reads its voxels from the cells */
+            copy_shell(j, sa, n, tid, nth);
+            rv_barrier_wait(bar);
+        }
     }
     sub_work_free(&sw);
     voxel_work_free(&vw);
-    rv_copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
+    /* the outputs: refined shells' voxels from the stage, the others' from the cells */
+    for (long x = (long)j->nx * tid / nth; x < (long)j->nx * (tid + 1) / nth; x++)
+        for (long y = 0; y < j->ny; y++) {
+            const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
+            size_t v = ((size_t)x * j->ny + y) * j->nz;
+            long nxy = labs(x - g->e0[0]) + labs(y - g->e0[1]);
+            for (long z = 0; z < j->nz; z++) {
+                const float *src = shell_refined(j, nxy + labs(z - g->e0[2])) ? j->stage + 4 * (v + z) : row[z].c;
+                memcpy(&j->out_c[3 * (v + z)], src, 3 * sizeof(float));
+                j->out_t[v + z] = src[3];
+            }
+        }
 }
 
 /* The face arrays are kept between builds, as the padded cells are (_core.c): fresh pages cost
