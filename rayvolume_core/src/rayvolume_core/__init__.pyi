@@ -39,6 +39,7 @@ def build(
     clip_end: float = ...,
     tolerance: float = ...,
     stats: Optional[dict] = ...,
+    origin: Optional[Sequence[float]] = ...,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...
 def build_exact(
     extinction: npt.NDArray[np.float32],
@@ -51,4 +52,5 @@ def build_exact(
     clip_start: float = ...,
     clip_end: float = ...,
     points: Optional[npt.ArrayLike] = ...,
+    origin: Optional[Sequence[float]] = ...,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...

@@ -152,7 +152,15 @@ static void voxel_slice(rv_job *j, const rv_ortho_geo *g, const ortho_weights *o
                         ow->w16, 1);
             float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                            0.5f * (psi[2] + out->psi[2])};
-            rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+            float step = g->step;
+            if (j->plane_clip) {    /* rays start at the camera plane moved by clip_start */
+                double x[3];
+                x[g->a0] = (double)a;
+                x[g->a1] = (double)b;
+                x[g->k] = (double)kk;
+                step = rv_plane_step(j, rv_plane_depth(j, x), g->step);
+            }
+            rv_step(val, 0.5f * (phi + out->phi), qb, step, out);
         }
     }
 }
@@ -207,7 +215,8 @@ static void sub_slice(rv_job *j, const rv_ortho_geo *g, const ortho_weights *ow,
                                   ow->w16, 0);
             float qb[3] = {0.5f * (psi[0] + out->psi[0]), 0.5f * (psi[1] + out->psi[1]),
                            0.5f * (psi[2] + out->psi[2])};
-            rv_step(val, 0.5f * (phi + out->phi), qb, g->step, out);
+            float step = j->plane_clip ? rv_plane_step(j, rv_plane_depth(j, x), g->step) : g->step;
+            rv_step(val, 0.5f * (phi + out->phi), qb, step, out);
             if (j->adapt) {
                 if (A % 3 == 0 && B % 3 == 0) {
                     int inside;
