@@ -389,17 +389,6 @@ static void voxel_task(rv_job *j, int tid, int nth, rv_barrier *bar, void *argp)
     rv_copy_out(j, (long)j->nx * tid / nth, (long)j->nx * (tid + 1) / nth);
 }
 
-void rv_copy_out(rv_job *j, long x0, long x1)
-{
-    for (long x = x0; x < x1; x++)
-        for (long y = 0; y < j->ny; y++) {
-            const rv_cell *row = &j->cells[rv_idx(j, x, y, 0)];
-            size_t v = ((size_t)x * j->ny + y) * j->nz;
-            _Static_assert(offsetof(rv_cell, t) == 3 * sizeof(float), "a cell starts with c[3], t");
-            rv_put_run(&j->out_c[3 * v], &j->out_t[v], (const float *)row, sizeof(rv_cell) / sizeof(float), j->nz);
-        }
-}
-
 static void exact_row(rv_job *j, const rv_slab_geo *sg, long n, long dx, long y0, long y1, long zlo, long zhi)
 {
     rv_geo g;
