@@ -269,8 +269,8 @@ def _write_frame(scene, context, hulls, folder, f):
     del errors[:]
     scene.frame_set(f)
     handlers.update_scene(scene, context.evaluated_depsgraph_get())
-    if errors:
-        raise BakeError(f"frame {f}: {'; '.join(errors)}")
+    if errors:     # the bake stops: the handler's "update skipped" advice is not for it
+        raise BakeError(f"frame {f}: {'; '.join(e.removesuffix(scene_setup.SKIPPED) for e in errors)}")
     record = {"version": RECORD_VERSION, "frame": f, "volumes": {}}
     done = []
     try:

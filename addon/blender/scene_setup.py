@@ -122,6 +122,9 @@ def _name(hull):
     return hull.get(names.SOURCE_KEY, hull.name)
 
 
+SKIPPED = " [per-frame update skipped; run Set Up again once fixed]"   # a handler's failure() ends so
+
+
 def failure(name, e, setup=True):
     """The report for an exception out of one volume's build: ours name the object already; any
     other is a defect, named with its type, its traceback on the console. Set Up leaves a failed
@@ -133,7 +136,7 @@ def failure(name, e, setup=True):
         msg = f"{name}: could not be built ({type(e).__name__}: {e})"
         if setup:
             msg += "; it is left to Eevee's own volumetrics"
-    return msg if setup else msg + " [per-frame update skipped; run Set Up again once fixed]"
+    return msg if setup else msg + SKIPPED
 
 
 def _abandon(scene, depsgraph, group, hidden):
