@@ -61,6 +61,7 @@ def test_half_scale_builds_an_eighth_and_keeps_constants(addon_on, tmp_path):
     fog = S.volume_object(path, material=S.fog_material(density=1.5))
     S.camera((5.5, -2.5, 3.0), (1.6, 1.6, 1.6))
     scene.rayvolume.use_culling = False
+    scene.rayvolume.quality = "CUSTOM"      # one method at both scales: only the resolution differs
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     full_built = scene.rayvolume.voxels_built
     a1, lay1, m1, hull1 = _state(fog.name)
