@@ -36,6 +36,19 @@ def test_thin_layer_edge_on_does_not_flicker(addon_on, tmp_path):
         scene.frame_set(f)
         refs.append(S.render_exr(scene, tmp_path / f"cycles_{f}.exr"))
     scene.frame_set(FRAMES[0])
+    # Quality = Auto keeps one method over these frames (a switch would be a flicker of its own) ...
+    from addon.blender import state
+    assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    chosen = set()
+    for f in FRAMES:
+        scene.frame_set(f)
+        ch = state.of_volume(scene, bpy.data.objects["Fog"]).choice
+        chosen.add((ch.interpolation, ch.subgrid, ch.resolution_scale))
+    assert len(chosen) == 1, chosen
+    # ... and the render check below is the one this test was written for: cubic, no sub-grid,
+    # whose error is a steady bias (the sub-grid's is too small to show that).
+    scene.rayvolume.quality = "CUSTOM"
+    scene.frame_set(FRAMES[0])
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     S.render_settings(scene, "BLENDER_EEVEE")
     scene.render.filepath = str(tmp_path / "rv_")
