@@ -9,26 +9,13 @@ import pytest
 import scenes as S
 from addon.blender.build import grids_read
 from addon.logic import vdb_io
-
-
-def _sparse(shape, seed, vec=False, dtype=np.float32):
-    rng = np.random.default_rng(seed)
-    full = shape + ((3,) if vec else ())
-    a = (rng.random(full) + 0.1).astype(dtype)
-    keep = rng.random(shape) > 0.7
-    a[~keep] = 0
-    return a, keep
-
-
-def _box(keep, ijk):
-    idx = np.argwhere(keep)
-    return tuple(idx.min(axis=0) + ijk), tuple(idx.max(axis=0) + ijk)
+from tests.helpers import active_box, sparse_grid
 
 
 def test_blender_loads_ours_and_ours_reads_blenders(empty_blend, tmp_path):
     """Our file -> Volume object (grids, transform, bounds as Blender sees them) -> Blender's own
     grids.save() (blosc + active mask) -> our reader: the same voxels come back."""
-    a, keep = _sparse((12, 9, 10), 3)
+    a, keep = sparse_grid((12, 9, 10), 3)
     ijk = (5, -7, 2)
     m = np.array([[0.2, 0.0, 0.05, 0.3], [0.0, 0.25, 0.0, 0.0], [0.0, 0.0, 0.3, -1.0], [0, 0, 0, 1]])
     path = vdb_io.write(tmp_path / "ours.vdb", [vdb_io.Grid.from_dense("density", a, ijk=ijk, matrix=m)])
@@ -44,7 +31,7 @@ def test_blender_loads_ours_and_ours_reads_blenders(empty_blend, tmp_path):
     # Blender's bounds: the corners of the leaf nodes (8^3 voxels) holding active voxels, widened by
     # half a voxel, mapped to object space (Blender 4.x, which renders voxels half a voxel off:
     # the leaf index box itself, not widened).
-    lo, hi = (np.array(x) for x in _box(keep, ijk))
+    lo, hi = (np.array(x) for x in active_box(keep, ijk))
     lo, hi = (lo // 8) * 8, (hi // 8) * 8 + 7
     widen = (-0.5, 0.5) if grids_read.RENDER_INDEX_OFFSET == 0 else (0.0, 0.0)
     corners = np.array([[(lo, hi)[c][i] + widen[c] for i, c in enumerate(cs)]
@@ -97,8 +84,8 @@ def _openvdb_or_skip():
 
 def test_openvdb_reads_ours(tmp_path):
     ov = _openvdb_or_skip()
-    a, keep = _sparse((20, 30, 17), 11)
-    v, vkeep = _sparse((9, 9, 9), 12, vec=True)
+    a, keep = sparse_grid((20, 30, 17), 11)
+    v, vkeep = sparse_grid((9, 9, 9), 12, vec=True)
     m = np.array([[0.2, 0.05, 0, 1.0], [0, 0.3, 0, -2.0], [0.01, 0, 0.25, 0.5], [0, 0, 0, 1]])
     for compression in ("zip", "none"):
         path = vdb_io.write(tmp_path / f"{compression}.vdb", [
@@ -107,7 +94,7 @@ def test_openvdb_reads_ours(tmp_path):
         for name, arr, k, ijk in (("d", a, keep, (4090, -13, 7)), ("vel", v, vkeep, (-4, -4, -4))):
             og = ov.read(path, name)
             assert og.activeVoxelCount() == int(k.sum())
-            assert tuple(map(tuple, og.evalActiveVoxelBoundingBox())) == _box(k, ijk)
+            assert tuple(map(tuple, og.evalActiveVoxelBoundingBox())) == active_box(k, ijk)
             ref = np.zeros(arr.shape, np.float32)
             og.copyToArray(ref, ijk=ijk)
             assert np.array_equal(ref, arr)
@@ -119,7 +106,7 @@ def test_openvdb_reads_ours(tmp_path):
 def test_ours_reads_openvdb(tmp_path, half):
     """OpenVDB's own files: blosc, active tiles (fill), several root children, vec3s, half floats."""
     ov = _openvdb_or_skip()
-    a, _ = _sparse((20, 30, 17), 5)
+    a, _ = sparse_grid((20, 30, 17), 5)
     g = ov.FloatGrid()
     g.copyFromArray(a, ijk=(4090, -13, 7))
     g.fill((-300, -300, -300), (-45, -200, -100), 2.5, True)
@@ -127,7 +114,7 @@ def test_ours_reads_openvdb(tmp_path, half):
     g.transform = ov.createLinearTransform(voxelSize=0.3)
     g.saveFloatAsHalf = half
     v = ov.Vec3SGrid()
-    v.copyFromArray(_sparse((9, 9, 9), 6, vec=True)[0], ijk=(-4, -4, -4))
+    v.copyFromArray(sparse_grid((9, 9, 9), 6, vec=True)[0], ijk=(-4, -4, -4))
     v.name = "vel"
     m = np.array([[0.2, 0.05, 0, 0], [0, 0.3, 0, 0], [0.01, 0, 0.25, 0], [1, 2, 3, 1]])  # row vectors
     v.transform = ov.createLinearTransform(m)

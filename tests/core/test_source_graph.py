@@ -4,6 +4,8 @@ Python glue (_core.c) may call every kernel; no kernel calls back into the glue.
 import re
 from pathlib import Path
 
+from tests.helpers import cycles
+
 SRC = Path(__file__).resolve().parents[2] / "rayvolume_core" / "src" / "rayvolume_core"
 GLUE = "_core.c"
 
@@ -36,37 +38,6 @@ def graph():
             if where != f and re.search(r"\b" + re.escape(name) + r"\s*\(", text):
                 edges[f].add(where)
     return edges, defs
-
-
-def cycles(edges):
-    """Strongly connected components with more than one file (Tarjan)."""
-    index, low, stack, on, out = {}, {}, [], set(), []
-
-    def visit(v):
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in sorted(edges.get(v, ())):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    for v in sorted(edges):
-        if v not in index:
-            visit(v)
-    return out
 
 
 def test_the_reader_sees_definitions_calls_and_loops():

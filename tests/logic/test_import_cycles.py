@@ -3,6 +3,8 @@ inside functions too, and the pure-logic layer never reaching bpy or the Blender
 import ast
 from pathlib import Path
 
+from tests.helpers import cycles
+
 ADDON = Path(__file__).resolve().parents[2] / "addon"
 BLENDER_ONLY = {"bpy", "bpy_extras", "mathutils", "gpu", "bmesh"}
 
@@ -44,37 +46,6 @@ def imports(name, path, known):
 def graph():
     known = modules()
     return {n: imports(n, p, known) for n, p in known.items()}
-
-
-def cycles(edges):
-    """Strongly connected components with more than one module (Tarjan)."""
-    index, low, stack, on, out = {}, {}, [], set(), []
-
-    def visit(v):
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in sorted(edges[v]):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    for v in sorted(edges):
-        if v not in index:
-            visit(v)
-    return out
 
 
 def test_the_graph_sees_imports_inside_functions():

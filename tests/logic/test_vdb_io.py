@@ -4,20 +4,7 @@ import numpy as np
 import pytest
 
 from addon.logic import vdb_io
-
-
-def _sparse(shape, seed, vec=False, dtype=np.float32):
-    rng = np.random.default_rng(seed)
-    full = shape + ((3,) if vec else ())
-    a = (rng.random(full) + 0.1).astype(dtype)
-    keep = rng.random(shape) > 0.7
-    a[~keep] = 0
-    return a, keep
-
-
-def _box(keep, ijk):
-    idx = np.argwhere(keep)
-    return tuple(idx.min(axis=0) + ijk), tuple(idx.max(axis=0) + ijk)
+from tests.helpers import active_box, sparse_grid
 
 
 @pytest.mark.parametrize("kind,compression,ijk", [
@@ -28,7 +15,7 @@ def _box(keep, ijk):
     ("vec3s", "none", (3, 0, -1)),
 ])
 def test_round_trip_with_itself(tmp_path, kind, compression, ijk):
-    a, keep = _sparse((19, 23, 13), 7, vec=kind == "vec3s",
+    a, keep = sparse_grid((19, 23, 13), 7, vec=kind == "vec3s",
                       dtype=np.float64 if kind == "double" else np.float32)
     m = np.array([[0.2, 0.05, 0, 1.0], [0, 0.3, 0, -2.0], [0.01, 0, 0.25, 0.5], [0, 0, 0, 1]])
     grids = [vdb_io.Grid.from_dense("a", a, ijk=ijk, matrix=m),
@@ -42,7 +29,7 @@ def test_round_trip_with_itself(tmp_path, kind, compression, ijk):
     assert np.allclose(back["b"].matrix, np.diag([0.125] * 3 + [1]))
     assert g.active_voxel_count() == int(keep.sum())
     lo, hi = g.active_bbox()
-    assert (tuple(lo), tuple(hi)) == _box(keep, ijk)
+    assert (tuple(lo), tuple(hi)) == active_box(keep, ijk)
     assert np.array_equal(g.to_dense(ijk, a.shape[:3], a.dtype), a)
     # A box larger than the tree is background outside it.
     big = g.to_dense(np.asarray(ijk) - 2, np.asarray(a.shape[:3]) + 4, a.dtype)
