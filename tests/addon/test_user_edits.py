@@ -96,6 +96,11 @@ def test_saved_file_shows_fog_in_eevee_without_the_addon(addon_on, tmp_path):
         # Without the add-on Eevee renders the volume itself (its own volumetrics), not nothing.
         out = _eevee_volume_output(bpy.data.materials["FogMat"])
         assert out is not None and out.target == "ALL"
+        # ... and ours draws nothing over it: the blank atlas reads C = 0, t = 1 (transparent hull,
+        # wrapped surfaces as their own shading).
+        blank = bpy.data.images["RV_atlas_Fog"]
+        px = [round(blank.pixels[i], 6) for i in range(4)]
+        assert px == [0.0, 0.0, 0.0, 1.0], px
     finally:
         addon.register()
     # Opened again with the add-on: hidden from Eevee once more, and the atlas is built at once.
