@@ -193,6 +193,7 @@ def main(argv):
         eevee_rv = imaging.read_exr(f"{base}_eevee_rayvolume.exr")
     else:
         eevee_rv = render_still(scene, "EEVEE", compare, args.size, Path(f"{base}_eevee_rayvolume.exr"))
+    choices = _choices(scene)       # before Remove forgets the state
     bpy.ops.rayvolume.remove()
     panels, labels, figures = [], [], {}
     if not args.no_native:
@@ -214,7 +215,7 @@ def main(argv):
     summary = {"blend": args.blend.name, "frames": frames, "size": list(args.size), "compare_frame": compare,
                "quality": scene.rayvolume.quality,
                "interpolation": scene.rayvolume.interpolation, "subgrid": scene.rayvolume.subgrid,
-               "choices": _choices(scene),
+               "choices": choices,
                "cycles_samples": args.cycles_samples, "cycles_volume": "biased, step rate 0.25",
                "animation_seconds": round(t_anim, 1), "total_seconds": round(time.time() - t0, 1),
                **{k: round(v, 2) for k, v in figures.items()}}

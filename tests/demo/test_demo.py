@@ -98,3 +98,5 @@ def test_tiny_demo_end_to_end(tmp_path):
     # The add-on must beat Eevee's own volumetrics and meet the add-on's bar (issue 3: 38 dB).
     assert summary["eevee_rayvolume_psnr_db"] >= 38.0, summary
     assert summary["eevee_rayvolume_psnr_db"] > summary["eevee_native_psnr_db"], summary
+    # What Quality = Auto chose for each volume, and why, is recorded.
+    assert summary["quality"] == "AUTO" and summary["choices"] and all(summary["choices"].values()), summary
