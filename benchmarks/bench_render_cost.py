@@ -1,11 +1,13 @@
 """Eevee's render time with the add-on against Eevee's own volumetrics (issue 24; a benchmark, not a test).
 
-    .venv/bin/python benchmarks/bench_render_cost.py [--all] [--scenes a,b] [--samples N] [--size WxH]
+    .venv/bin/python benchmarks/bench_render_cost.py [--all] [--scenes a,b] [--samples N] [--size WxH] [--repeat N]
 
 For each scene, two fresh Blender processes (bpy wheel), one per mode, each rendering the same frame
-twice: 'own' (Eevee's volumetrics, the add-on not set up) and 'addon' (bpy.ops.rayvolume.setup() with
-the add-on's defaults). The first render includes Eevee's shader compilation, the second does not
-(same scene, same frame: no rebuild, no new shader); compile = first - next of the add-on's run.
+1 + N times: 'own' (Eevee's volumetrics, the add-on not set up) and 'addon' (bpy.ops.rayvolume.setup()
+with the add-on's defaults). The first render includes Eevee's shader compilation, the others do not
+(same scene, same frame: no rebuild, no new shader); 'next' is the fastest of them (a render of one
+TAA sample takes seconds, and one stall on a shared machine would decide a single timing);
+compile = first - next of the add-on's run.
 Mesa's on-disk shader cache is switched off (MESA_SHADER_CACHE_DISABLE) so that every run compiles
 what it needs. Floors (docs/render-cost.md): next frame <= 1.5x Eevee's own, first frame <= 3x.
 Timings on a shared machine are noisy: compare the ratios of one run. The default set takes about
@@ -142,7 +144,7 @@ BUILT = {"lit_cloud": lambda b, S, t: _lit(b, S, t, False), "inside_hull": lambd
          "wide_unlit_blended": lambda b, S, t: _wide_unlit(b, S, t, "blended")}
 
 
-def worker(name, mode, samples, size):
+def worker(name, mode, samples, size, repeat):
     sys.path[:0] = [REPO, os.path.join(REPO, "tests", "addon")]
     import bpy
     import addon
@@ -173,18 +175,18 @@ def worker(name, mode, samples, size):
     else:
         setup = 0.0
     times = []
-    for _ in range(2):
+    for _ in range(1 + repeat):
         t = time.perf_counter()
         bpy.ops.render.render(write_still=False)
         times.append(time.perf_counter() - t)
-    print("RESULT " + json.dumps({"scene": name, "mode": mode, "first": times[0], "next": times[1],
+    print("RESULT " + json.dumps({"scene": name, "mode": mode, "first": times[0], "next": min(times[1:]),
                                   "setup": setup}), flush=True)
 
 
-def run(name, mode, samples, size):
+def run(name, mode, samples, size, repeat):
     env = dict(os.environ, MESA_SHADER_CACHE_DISABLE="true")
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", name, mode,
-           "--samples", str(samples), "--size", f"{size[0]}x{size[1]}"]
+           "--samples", str(samples), "--size", f"{size[0]}x{size[1]}", "--repeat", str(repeat)]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=REPO)
     for line in p.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -198,24 +200,27 @@ def main(argv=None):
     ap.add_argument("--scenes", help="comma-separated scene names (default: the default set)")
     ap.add_argument("--samples", type=int, default=1, help="Eevee TAA render samples, both modes (default 1)")
     ap.add_argument("--size", default="160x90", help="render size (default 160x90)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="renders of the same frame after the first; 'next' is their minimum (default 3)")
     ap.add_argument("--worker", nargs=2, metavar=("SCENE", "MODE"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
     if args.worker:
-        return worker(args.worker[0], args.worker[1], args.samples, size)
+        return worker(args.worker[0], args.worker[1], args.samples, size, max(1, args.repeat))
     names = args.scenes.split(",") if args.scenes else DEFAULT + (MORE if args.all else [])
     unknown = [n for n in names if n not in BUILT and not n.startswith("sample:")]
     if unknown:
         ap.error(f"unknown scene(s) {unknown}; choose from {DEFAULT + MORE}")
-    print(f"{size[0]}x{size[1]}, {args.samples} TAA sample(s), software GL, the add-on's defaults; seconds\n")
+    print(f"{size[0]}x{size[1]}, {args.samples} TAA sample(s), software GL, the add-on's defaults; seconds; "
+          f"next = the fastest of {args.repeat} renders of the same frame after the first\n")
     head = ("| scene | Eevee own, first / next (s) | with the add-on, first frame (s) | next frame (s) "
             "| compile (s) | ratio next (<= 1.5) | ratio first (<= 3) |")
     print(head)
     print("|" + " --- |" * 7)
     missed = []
     for name in names:
-        own = run(name, "own", args.samples, size)
-        rv = run(name, "addon", args.samples, size)
+        own = run(name, "own", args.samples, size, args.repeat)
+        rv = run(name, "addon", args.samples, size, args.repeat)
         r_next, r_first = rv["next"] / own["next"], rv["first"] / own["first"]
         if r_next > FLOOR_NEXT or r_first > FLOOR_FIRST:
             missed.append(name)

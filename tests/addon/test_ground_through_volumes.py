@@ -7,6 +7,8 @@ volumes (not one overlap group). 160x90, Cycles as in test_renders.py.
 """
 import bpy
 import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
 
 import scenes as S
 from addon.blender import scene_setup
@@ -14,7 +16,6 @@ from addon.blender.shading import wrap_materials
 from test_lighting import cloud_material, diffuse_material, light, single_scattering
 
 W, H = 160, 90
-N_LIT = 2
 
 
 def _volumes(tmp_path, n, material, scale=(1.0, 1.0, 1.0)):
@@ -42,19 +43,25 @@ def _render(scene, tmp_path, lit=False):
     return ref, own, rv
 
 
-def test_ground_through_two_separate_volumes(addon_on, tmp_path):
+@pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8))),
+                                    (5, ((0.0, -13.5, 4.2), (0, 0.6, 0.8)))])
+def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
     scene = bpy.context.scene
-    vols = _volumes(tmp_path, 2, S.fog_material(density=1.5, emission=(0.8, 0.7, 0.6), strength=0.8))
+    vols = _volumes(tmp_path, n, S.fog_material(density=1.5, emission=(0.8, 0.7, 0.6), strength=0.8))
     ground = S.mesh_object("plane", "Ground", S.emissive_material("Ground", (0.3, 0.35, 0.25)),
                            location=(0, 0, 0.7), scale=(80, 80, 1))
-    S.camera((0.0, -7.2, 2.6), (0, 0.3, 0.8), lens=35)
+    S.camera(*cam, lens=35)
     ref, own, rv = _render(scene, tmp_path)
     p, p_own = S.psnr(rv, ref), S.psnr(own, ref)
-    print(f"\n[ground through 2 volumes] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
+    print(f"\n[ground through {n} volumes] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
           f"mean / Cycles' {rv.mean() / ref.mean():.4f}")
-    assert len(scene_setup.hulls(scene)) == 2                   # two separate volumes, no group
+    assert len(scene_setup.hulls(scene)) == n                   # separate volumes, no group
+    # every volume stands in the picture, in front of the ground
+    for v in vols:
+        u = world_to_camera_view(scene, scene.camera, v.matrix_world.translation)
+        assert 0.05 < u.x < 0.95 and 0.05 < u.y < 0.95 and u.z > 0, v.name
     mat = ground.material_slots[0].material
-    assert {n.node_tree.name for n in wrap_materials.composite_nodes(mat)} == \
+    assert {node.node_tree.name for node in wrap_materials.composite_nodes(mat)} == \
         {f"RV_composite_{v.name}" for v in vols}
     assert p >= 48.0
     assert abs(rv.mean() / ref.mean() - 1.0) <= 0.005
@@ -66,28 +73,29 @@ def test_ground_through_two_separate_volumes(addon_on, tmp_path):
 
 def test_ground_through_two_squashed_volumes_lit_by_a_sun(addon_on, tmp_path):
     """Two squashed clouds over one diffuse ground under a sun: each casts its shadow on it.
-    (Two, not five: each composite on the ground adds its samplers to one shader, and Mesa's
-    software OpenGL takes minutes to compile three or more lit ones; docs/method.md, section 9.)"""
-    scene = bpy.context.scene
-    _volumes(tmp_path, N_LIT, cloud_material(density=3.0), scale=(1.0, 1.0, 0.7))
+    (Two, not five: each composite on the ground adds two samplers (fog, sun shadow) to its shader,
+    and Mesa's software OpenGL takes tens of minutes of CPU to compile five lit ones; see
+    docs/method.md, section 9.)"""
+    scene, n = bpy.context.scene, 2
+    _volumes(tmp_path, n, cloud_material(density=3.0), scale=(1.0, 1.0, 0.7))
     S.mesh_object("plane", "Ground", diffuse_material("Ground", (0.8, 0.8, 0.8)),
                   location=(0, 0, 0.7), scale=(80, 80, 1))
     light("SUN", "Sun", (0.6, -2.0, 9.0), target=(0.3, 0.5, 0.0), energy=2.5)
     S.camera((0.0, -9.0, 3.6), (0, 0.6, 0.6), lens=35)
     ref, own, rv = _render(scene, tmp_path, lit=True)
     p, p_own = S.psnr(rv, ref), S.psnr(own, ref)
-    print(f"\n[ground through {N_LIT} lit volumes] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
+    print(f"\n[ground through {n} lit volumes] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
           f"mean / Cycles' {rv.mean() / ref.mean():.4f}")
     assert p >= 40.0
     assert p > p_own + 3.0
-    # The shadows: ground that Eevee's own volumetrics leave sunlit but Cycles darkens. The two
-    # clouds stand left and right of the view's centre, so each half of the picture holds one
-    # cloud's shadow, and the add-on must match Cycles in both.
+    # The shadows: ground that Eevee's own volumetrics leave sunlit but Cycles darkens. The clouds
+    # stand side by side across the view, so each of n vertical bands of the picture holds one
+    # cloud's shadow, and the add-on must match Cycles in every one.
     lit = own.mean(-1) > 0.5
     shade = lit & (ref.mean(-1) < 0.75 * own.mean(-1))
-    halves = [int(shade[:, :W // 2].sum()), int(shade[:, W // 2:].sum())]
+    bands = [int(b.sum()) for b in np.array_split(shade, n, axis=1)]
     err = np.abs(rv.mean(-1)[shade] - ref.mean(-1)[shade])
-    print(f"[ground through {N_LIT} lit volumes] shadowed ground pixels {halves} (left, right half), "
+    print(f"[ground through {n} lit volumes] shadowed ground pixels {bands} (bands left to right), "
           f"largest error {err.max() if err.size else 0:.3f}")
-    assert min(halves) >= 10
+    assert min(bands) >= 10
     assert err.max() < 0.05

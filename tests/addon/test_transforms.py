@@ -31,10 +31,19 @@ def _eevee(scene, path):
     return S.render_exr(scene, path)
 
 
+def _volume_psnr(rv, ref):
+    """PSNR over the pixels the volume covers (Cycles' picture not black): the accuracy per pixel,
+    whatever the volume's size on screen. The whole image's PSNR also falls with the number of
+    pixels covered: a volume twice as wide on screen with the same error per pixel scores 3 dB less."""
+    covered = ref.max(-1) > 1e-3
+    return 10.0 * np.log10(1.0 / float(((rv - ref) ** 2)[covered].mean()))
+
+
 def _check(label, rv, ref, rows):
-    p, ratio = S.psnr(rv, ref), float(rv.mean() / ref.mean())
-    rows.append((label, p, ratio))
-    print(f"[transforms] {label:28s} {p:6.2f} dB vs Cycles, image mean / Cycles' {ratio:.4f}")
+    p, ratio, pv = S.psnr(rv, ref), float(rv.mean() / ref.mean()), _volume_psnr(rv, ref)
+    rows.append((label, p, ratio, pv))
+    print(f"[transforms] {label:28s} {p:6.2f} dB vs Cycles ({pv:6.2f} dB on the volume's pixels, "
+          f"{(ref.max(-1) > 1e-3).mean():.2f} of the image), image mean / Cycles' {ratio:.4f}")
     return p, ratio
 
 
@@ -77,18 +86,21 @@ def test_scaled_rotated_mirrored_parented_and_sheared_volumes(addon_on, tmp_path
         ref = _cycles(scene, tmp_path / "cycles.exr")
         images[label] = rv = _eevee(scene, tmp_path / "rv.exr")
         _check(label, rv, ref, rows)
-    psnr = {label: p for label, p, _ in rows}
-    for label, p, ratio in rows:
+    psnr = {label: p for label, p, _, _ in rows}
+    on_volume = {label: pv for label, _, _, pv in rows}
+    for label, p, ratio, _ in rows:
         assert p >= MIN_PSNR, label
         assert abs(ratio - 1.0) <= MEAN_TOLERANCE, label
-    # Transforms that keep the volume's size on screen keep its accuracy (Cycles' own noise at 64
-    # samples is 77 dB here, far below these differences) ...
+    # No transform costs accuracy (Cycles' own noise at 64 samples is 77 dB here, far below these
+    # differences): per pixel of the volume for every case; for the whole image too where the
+    # volume keeps its size on screen (a scaled parent doubles it, and so the pixels that err).
+    for label in psnr:
+        assert on_volume[label] >= on_volume["none"] - 1.0, label
     for label in ("mirrored (-1, 1, 1)", "uniform 0.6", "(1, 1, 0.6)", "rotated, (1.4, 0.7, 1)",
                   "rotated in a scaled parent", "world space, uniform 0.6"):
         assert psnr[label] >= psnr["none"] - 1.0, label
     assert S.psnr(images["mirrored (-1, 1, 1)"], images["none"]) >= 90.0
-    # ... and a scaled parent is its scale on the object itself (a volume twice as wide on screen
-    # is a harder picture, not a wrong one).
+    # A scaled parent is its scale on the object itself.
     assert S.psnr(images["parent (2, 2, 0.5)"], images["own scale (2, 2, 0.5)"]) >= 90.0
 
     # Animated scale: the frame handler rebuilds with each frame's density scale.
