@@ -92,13 +92,16 @@ def test_scaled_rotated_mirrored_parented_and_sheared_volumes(addon_on, tmp_path
         assert p >= MIN_PSNR, label
         assert abs(ratio - 1.0) <= MEAN_TOLERANCE, label
     # No transform costs accuracy (Cycles' own noise at 64 samples is 77 dB here, far below these
-    # differences): per pixel of the volume for every case; for the whole image too where the
-    # volume keeps its size on screen (a scaled parent doubles it, and so the pixels that err).
-    for label in psnr:
-        assert on_volume[label] >= on_volume["none"] - 1.0, label
+    # differences). At one resolution the error depends on the volume's size on screen, and each
+    # PSNR leans one way: the whole image's counts the pixels that err (a volume twice as wide on
+    # screen scores 3 dB less for the same error per pixel), the volume's own pixels' the voxels
+    # per pixel (a smaller volume scores less). So the whole image for the transforms that keep or
+    # shrink the volume on screen, its own pixels for those that grow it.
     for label in ("mirrored (-1, 1, 1)", "uniform 0.6", "(1, 1, 0.6)", "rotated, (1.4, 0.7, 1)",
                   "rotated in a scaled parent", "world space, uniform 0.6"):
         assert psnr[label] >= psnr["none"] - 1.0, label
+    for label in ("parent (2, 2, 0.5)", "own scale (2, 2, 0.5)"):
+        assert on_volume[label] >= on_volume["none"] - 1.0, label
     assert S.psnr(images["mirrored (-1, 1, 1)"], images["none"]) >= 90.0
     # A scaled parent is its scale on the object itself.
     assert S.psnr(images["parent (2, 2, 0.5)"], images["own scale (2, 2, 0.5)"]) >= 90.0
