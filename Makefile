@@ -74,7 +74,7 @@ test-clang: $(ZIG)
 ARM64 := build/arm64
 $(ARM64)/root/.complete:
 	bash tools/arm64_root.sh $(ARM64)/root
-test-arm64: $(ZIG) $(ARM64)/root/.complete
+test-arm64: $(ZIG) core $(ARM64)/root/.complete
 	$(VPY) tools/build_wheels.py --target linux-arm64 --out $(ARM64)/wheel
 	rm -rf $(ARM64)/site && $(VPY) -m zipfile -e $(ARM64)/wheel/rayvolume_core-*-manylinux_2_28_aarch64.whl $(ARM64)/site
 	$(VPY) tools/platform_test.py --arm64 $(ARM64)/root $(ARM64)/site
