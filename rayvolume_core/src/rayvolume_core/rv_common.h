@@ -324,7 +324,8 @@ int rv_persp_slab_order(const rv_job *j);
 /* Kernels. Return 0 on success, -1 on allocation failure. */
 int rv_run_exact(rv_job *job);
 int rv_run_exact_at(rv_job *job, const int64_t *points, long count);   /* outputs (count, 3), (count) */
-int rv_run_persp(rv_job *job);
+int rv_run_persp(rv_job *job);        /* the voxel lattice (rv_persp.c) */
+int rv_persp_subgrid(rv_job *job);    /* the 3x sub-grid, or the adaptive mix (rv_psub.c) */
 int rv_run_ortho(rv_job *job);
 
 #endif

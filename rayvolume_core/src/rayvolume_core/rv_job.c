@@ -136,6 +136,13 @@ void rv_job_release(rv_job *j, int held)
     give_buffers(j, held);
 }
 
+/* A perspective build on its lattice: chosen here, not in rv_run_persp, because rv_psub.c's
+ * adaptive mix builds on rv_persp.c's voxel shells (one way only: no loop between the files). */
+static int run_persp(rv_job *j)
+{
+    return j->subgrid == 3 || j->adapt ? rv_persp_subgrid(j) : rv_run_persp(j);
+}
+
 /* An adaptive build (cells filled): planned, then run as sub-grid 1 where nothing is refined, as
  * sub-grid 3 where everything is (the same kernels, so the same results as those modes), else as
  * the mix.  The sub-grid kernels read the medium from its own 16-byte array, copied here. */
@@ -162,7 +169,7 @@ static int run_adaptive(rv_job *j)
     j->stage = stage;
     j->subgrid = info->mode == RV_SUB_ADAPTIVE ? 3 : info->mode;
     j->adapt = info->mode == RV_SUB_ADAPTIVE;
-    rc = j->ortho ? rv_run_ortho(j) : rv_run_persp(j);
+    rc = j->ortho ? rv_run_ortho(j) : run_persp(j);
     j->adapt = 0;
     j->med = NULL;
     j->stage = NULL;
@@ -180,7 +187,7 @@ int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad
     if (j->slab_fill) {
         /* the kernel fills and checks each slab as it goes; a bad input is located afterwards */
         atomic_init(&j->input_bad, 0);
-        rc = rv_run_persp(j);
+        rc = run_persp(j);
         *bad = atomic_load(&j->input_bad) ? rv_fill(j, j->src_ext, j->src_emi, 0, j->nx, 0, which) : -1;
     } else {
         *bad = fill_all(j, j->src_ext, j->src_emi, which);
@@ -190,7 +197,7 @@ int rv_job_run(rv_job *j, int exact, const int64_t *points, long npts, long *bad
             if (exact && points) rc = rv_run_exact_at(j, points, npts);
             else if (exact) rc = rv_run_exact(j);
             else if (j->ortho) rc = rv_run_ortho(j);
-            else rc = rv_run_persp(j);
+            else rc = run_persp(j);
         }
     }
     return rc;

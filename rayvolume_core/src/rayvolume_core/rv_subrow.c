@@ -1,6 +1,6 @@
 /* 3x sub-grid shell update, one row of an octant's face array at a time.
  *
- * The same scheme as the batched general path (batch_add_sub + rv_batch_run in rv_persp.c), in
+ * The same scheme as the batched general path (batch_add_sub + rv_batch_run in rv_psub.c), in
  * structure-of-arrays stages that vectorize: geometry in double, the point's own medium sampled
  * trilinearly at thirds of a voxel (eight corners gathered by 8x8 transposes), then the stencil,
  * eight points at a time in registers (stencil_group): the previous shell's rows are transposed

@@ -22,7 +22,7 @@ typedef struct {
 int rv_subrow_soa_init(rv_subrow_soa *s, long wbmax, int edges);
 void rv_subrow_soa_free(rv_subrow_soa *s);
 
-/* One octant's face array of the previous shell (rv_persp.c's rv_face, one parity), for the
+/* One octant's face array of the previous shell (rv_persp.h's rv_face, one parity), for the
  * points a block reads across an octant edge. */
 typedef struct {
     const rv_cell *cells;
