@@ -1,6 +1,6 @@
 """Eevee's render time with the add-on against Eevee's own volumetrics (issue 24; a benchmark, not a test).
 
-    .venv/bin/python benchmarks/bench_render_cost.py [--all] [--scenes a,b] [--samples N] [--size WxH] [--repeat N]
+    .venv/bin/python benchmarks/bench_render_cost.py [--all] [--scenes a,b] [--samples N] [--size WxH] [--repeat N] [--rounds R]
 
 For each scene, two fresh Blender processes (bpy wheel), one per mode, each rendering the same frame
 1 + N times: 'own' (Eevee's volumetrics, the add-on not set up) and 'addon' (bpy.ops.rayvolume.setup()
@@ -202,6 +202,8 @@ def main(argv=None):
     ap.add_argument("--size", default="160x90", help="render size (default 160x90)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="renders of the same frame after the first; 'next' is their minimum (default 3)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="runs of both modes in turn per scene; each time is the minimum over them (default 1)")
     ap.add_argument("--worker", nargs=2, metavar=("SCENE", "MODE"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
@@ -212,15 +214,19 @@ def main(argv=None):
     if unknown:
         ap.error(f"unknown scene(s) {unknown}; choose from {DEFAULT + MORE}")
     print(f"{size[0]}x{size[1]}, {args.samples} TAA sample(s), software GL, the add-on's defaults; seconds; "
-          f"next = the fastest of {args.repeat} renders of the same frame after the first\n")
+          f"next = the fastest of {args.repeat} renders of the same frame after the first; "
+          f"minima over {args.rounds} round(s) of both modes in turn\n")
     head = ("| scene | Eevee own, first / next (s) | with the add-on, first frame (s) | next frame (s) "
             "| compile (s) | ratio next (<= 1.5) | ratio first (<= 3) |")
     print(head)
     print("|" + " --- |" * 7)
     missed = []
     for name in names:
-        own = run(name, "own", args.samples, size, args.repeat)
-        rv = run(name, "addon", args.samples, size, args.repeat)
+        runs = {"own": [], "addon": []}
+        for _ in range(max(1, args.rounds)):       # the two modes in turn; minima over the rounds
+            for mode in runs:
+                runs[mode].append(run(name, mode, args.samples, size, args.repeat))
+        own, rv = ({k: min(r[k] for r in rs) for k in ("first", "next")} for rs in runs.values())
         r_next, r_first = rv["next"] / own["next"], rv["first"] / own["first"]
         if r_next > FLOOR_NEXT or r_first > FLOOR_FIRST:
             missed.append(name)
