@@ -43,8 +43,9 @@ def _render(scene, tmp_path, lit=False):
     return ref, own, rv
 
 
-@pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8))),
-                                    (5, ((0.0, -13.5, 4.2), (0, 0.6, 0.8)))])
+# Five volumes (camera ((0, -13.5, 4.2), (0, 0.6, 0.8))): 58.29 dB, but their composites on one
+# ground take Mesa minutes to compile, more than `make test` can spend (docs/method.md, section 9).
+@pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8)))])
 def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
     scene = bpy.context.scene
     vols = _volumes(tmp_path, n, S.fog_material(density=1.5, emission=(0.8, 0.7, 0.6), strength=0.8))
