@@ -21,7 +21,9 @@ tools/demo.py picks its compare frame; a render-test scene: its only frame), 160
 PSNR of each Eevee image against Cycles (tools/imaging.psnr, peak 1.0). Prints the markdown table,
 every method's figures and the floors (benchmarks/quality_table.py, docs/quality.md). Writes
 <out>/<scene>/*.exr, <out>/<scene>/result.json and <out>/results.json; --report only prints the
-table again from <out>. About 2-4 minutes per scene on the 2-core software-GL machine.
+table again from <out>. 17 minutes for the default ten scenes on the 2-core software-GL machine
+(0.5-3 minutes a scene; the render-test scenes keep Eevee's shadows on, and there every Eevee
+render after a process's first takes 4-8x as long, Eevee's own too: 2.3 s, then 9.3 s on eye_inside_fog).
 """
 import argparse
 import json
@@ -39,10 +41,13 @@ import quality_table as QT  # noqa: E402
 SAMPLES = ["fog_trees", "smoke_through_fog", "paper_planes_ortho", "paper_planes_chase", "tissue_instrument",
            "coloured_smoke"]
 # bench_render_cost.py's builders: the three render tests against Cycles (tests/addon/test_renders.py),
-# then its unlit wide-lens scene and its two lit ones.
+# then its unlit wide-lens scene. Its two lit scenes only with --scenes: Cycles is no reference there
+# (measured 2026-12-22: every image, Eevee's own included, 9-16 dB on lit_cloud and -7 to -12 dB on
+# inside_hull, where the camera sees the point light's 272x-white disc that Eevee does not draw).
 TESTS = ["eye_inside_fog", "opaque_translucent", "orthographic", "wide_unlit", "lit_cloud", "inside_hull"]
 LIT = ("lit_cloud", "inside_hull")
-ALL = TESTS[:3] + SAMPLES + TESTS[3:]
+ALL = TESTS[:3] + SAMPLES + TESTS[3:4]
+KNOWN = ALL + list(LIT)
 
 
 # -- the worker: one scene in one Blender process --------------------------------------------------
@@ -205,7 +210,8 @@ def report(rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenes", help=f"comma-separated, from {','.join(ALL)} (default all, in that order)")
+    ap.add_argument("--scenes", help=f"comma-separated, from {','.join(KNOWN)} (default all but the lit two, "
+                                     "in that order)")
     ap.add_argument("--out", default=os.path.join(REPO, "out", "bench_quality"), help="EXRs and JSON")
     ap.add_argument("--rounds", type=int, default=3, help="build-time rounds over the five settings (default 3)")
     ap.add_argument("--cycles-samples", type=int, default=0,
@@ -216,9 +222,9 @@ def main(argv=None):
     if args.worker:
         return worker(args.worker, os.path.join(args.out, args.worker), max(0, args.rounds), args.cycles_samples)
     names = args.scenes.split(",") if args.scenes else ALL
-    unknown = [n for n in names if n not in ALL]
+    unknown = [n for n in names if n not in KNOWN]
     if unknown:
-        ap.error(f"unknown scene(s) {unknown}; choose from {ALL}")
+        ap.error(f"unknown scene(s) {unknown}; choose from {KNOWN}")
     if args.report:
         rows = []
         for n in names:
