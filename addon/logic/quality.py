@@ -40,6 +40,11 @@ MAX_FINE_VOXELS = 1 << 21
 SCALE_STEPS = (0.25, 0.35, 0.5, 0.7, 1.0)
 
 SAMPLE_VOXELS = 1 << 15     # medium statistics read about this many voxels per axis pass
+# An orthographic view whose rays drift less than this many voxels across the grid runs along a
+# grid axis: each lattice ray then passes through lattice points only, nothing is interpolated
+# between rays, and every method gives bitwise the same results (tests/core/test_accuracy.py):
+# linear is the cheapest of equals.
+AXIS_DRIFT_VOXELS = 1e-3
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,18 @@ def view_footprint(array_to_world, shape, camera_world, orthographic, focal_pixe
     return pixels_per_voxel(voxel, distance, focal_pixels), inside
 
 
+def along_a_grid_axis(array_to_world, shape, direction_world):
+    """True when an orthographic view direction (world) runs along one of the grid's index axes:
+    its rays drift at most AXIS_DRIFT_VOXELS voxels sideways across the whole grid."""
+    m = np.asarray(array_to_world, dtype=np.float64)[:3, :3]
+    d = np.linalg.solve(m, np.asarray(direction_world, dtype=np.float64)[:3])
+    axis = int(np.argmax(np.abs(d)))
+    if not np.all(np.isfinite(d)) or d[axis] == 0.0:
+        return False
+    sideways = float(np.abs(np.delete(d, axis)).max()) / abs(float(d[axis]))
+    return sideways * max(int(shape[axis]) - 1, 1) <= AXIS_DRIFT_VOXELS
+
+
 def _coarser_scale(ppv):
     """The coarsest step at which a voxel still covers at most half a pixel (never coarser than
     what the pixels resolve). Scaling by s makes a voxel cover ppv / s pixels."""
@@ -124,14 +141,15 @@ def predicted_error(method, jump, eye_inside):
     return a * max(float(jump), MIN_JUMP) ** b
 
 
-def choose(medium, ppv, eye_inside, target_error=DEFAULT_TARGET_ERROR, voxels=None):
+def choose(medium, ppv, eye_inside, target_error=DEFAULT_TARGET_ERROR, voxels=None, along_axis=False):
     """-> Choice for one volume in one frame: the cheapest method and resolution whose predicted
     error meets target_error, else the most accurate within reach.
 
     medium: Medium (medium_stats); ppv: pixels per voxel at the volume's nearest visible part;
     eye_inside: the camera is inside the volume's box; target_error: the C relative error aimed
     at (smaller: more accurate and slower); voxels: the grid's voxel count (a finer lattice is
-    considered only when given and small enough)."""
+    considered only when given and small enough); along_axis: an orthographic view along a grid
+    axis (along_a_grid_axis), where every method gives the same result."""
     if isinstance(target_error, bool) or not isinstance(target_error, (int, float)) \
             or not np.isfinite(target_error) or target_error <= 0:
         raise ValueError(f"target_error: must be a positive number, got {target_error!r}")
@@ -141,6 +159,9 @@ def choose(medium, ppv, eye_inside, target_error=DEFAULT_TARGET_ERROR, voxels=No
         why_scale = f", resolution {base:g} (a voxel covers {ppv:.2f} px)"
     if medium.empty:
         return Choice("linear", 1, base, "empty medium: linear" + why_scale)
+    if along_axis:
+        return Choice("linear", 1, base, "linear: orthographic view along a grid axis, where every "
+                      "method gives the same result" + why_scale)
     scales = [base]
     if base == 1.0 and voxels is not None and voxels * 8 <= MAX_FINE_VOXELS:
         scales.append(2.0)

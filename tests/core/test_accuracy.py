@@ -144,6 +144,30 @@ def test_orthographic_camera_plane_clips_like_the_reference(matrix):
     assert np.array_equal(c1, c2) and np.array_equal(t1, t2)
 
 
+@pytest.mark.parametrize("direction", [(0, 1, 0), (-1, 0, 0), (0, 0, -1)])
+@pytest.mark.parametrize("clipped", [False, True])
+def test_orthographic_along_a_grid_axis_every_method_is_exact(direction, clipped):
+    """Along an index axis every lattice ray meets only lattice points, so no method interpolates
+    between rays: all four give bitwise the same results (their one error is the step along the
+    ray), and Quality = Auto takes linear there (addon/logic/quality.py)."""
+    ext, emi = VOLUMES["sharp"]
+    rgb = np.stack([ext, 0.5 * ext, 2.0 * ext], axis=-1)
+    m = np.diag([0.5, 1.0, 2.0])
+    kw = dict(direction=direction, index_to_world=m)
+    if clipped:
+        kw.update(origin=(11.0, 10.0, 9.5), clip_start=0.7, clip_end=9.0)
+    for medium in (ext, rgb):
+        c0, t0 = rc.build(medium, emi, **kw)
+        for interp, sub in METHODS[1:]:
+            c, t = rc.build(medium, emi, interpolation=interp, subgrid=sub, **kw)
+            assert np.array_equal(c, c0) and np.array_equal(t, t0), (interp, sub)
+    # Off the axis by 1% the methods differ (the premise of the rule is the alignment).
+    tilted = tuple(np.asarray(direction, float) + 0.01 * np.asarray((1.0, 1.0, 1.0)))
+    c1, _ = rc.build(ext, emi, direction=tilted, index_to_world=m)
+    c3, _ = rc.build(ext, emi, direction=tilted, index_to_world=m, interpolation="cubic", subgrid=3)
+    assert not np.array_equal(c1, c3)
+
+
 def test_orthographic_origin_is_refused_for_perspective():
     ext, emi = VOLUMES["smooth"]
     with pytest.raises(ValueError, match="origin"):

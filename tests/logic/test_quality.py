@@ -69,6 +69,37 @@ def test_a_sharp_medium_out_of_every_method_s_reach_is_built_finer():
     assert quality.choose(smooth, 1.0, True, voxels=1000).resolution_scale == 1.0
 
 
+def test_an_orthographic_view_along_a_grid_axis_gets_linear():
+    ext = np.zeros((N, N, N), np.float32)
+    ext[:, :, N // 2 - 1:N // 2 + 1] = 3.0          # a thin dense layer: the sub-grid otherwise
+    med = quality.medium_stats(ext, 1.0)
+    ch = quality.choose(med, ppv=2.0, eye_inside=False, along_axis=True)
+    assert (ch.interpolation, ch.subgrid, ch.resolution_scale) == ("linear", 1, 1.0)
+    assert "grid axis" in ch.reason
+    assert quality.choose(med, ppv=0.1, eye_inside=False, along_axis=True).resolution_scale < 1.0
+    assert quality.choose(med, ppv=2.0, eye_inside=False).subgrid == 3
+
+
+def test_along_a_grid_axis_in_index_space():
+    a2w = np.diag([0.5, 1.0, 2.0, 1.0])
+    shape = (40, 30, 20)
+    for d in ((0, 1, 0), (0, -3, 0), (1, 0, 0), (0, 0, -1)):
+        assert quality.along_a_grid_axis(a2w, shape, d)
+    assert not quality.along_a_grid_axis(a2w, shape, (0.01, 1, 0))
+    # A drift of 1e-5 per step over 39 steps is 4e-4 voxels: aligned; 1e-4 per step is not.
+    assert quality.along_a_grid_axis(a2w, shape, (1, 1e-5, 0))
+    assert not quality.along_a_grid_axis(a2w, shape, (1, 1e-4, 0))
+    # A grid rotated 90 degrees about Z: world X runs along its index Y.
+    rot = np.array([[0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], float)
+    assert quality.along_a_grid_axis(rot, shape, (1, 0, 0))
+    assert not quality.along_a_grid_axis(rot @ np.diag([1, 1, 1, 1.0]), shape, (1, 1, 0))
+    # Sheared grid: a world axis is no index axis.
+    shear = np.eye(4)
+    shear[0, 1] = 0.3
+    assert not quality.along_a_grid_axis(shear, shape, (0, 1, 0))
+    assert quality.along_a_grid_axis(shear, shape, (0.3, 1, 0))
+
+
 def test_target_error_moves_the_trade():
     med = quality.medium_stats(_ball(soft=0.2, depth=0.05), 1.0)
     strict = quality.choose(med, 2.0, False, target_error=0.001)

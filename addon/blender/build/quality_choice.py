@@ -60,4 +60,7 @@ def choose(scene, obj, camera, a2w, shape, extinction, medium_key, cache):
     cam_m = np.array([[float(camera.matrix_world[r][c]) for c in range(4)] for r in range(4)])
     ppv, inside = quality.view_footprint(m, shape, cam_m, camera.data.type == "ORTHO", focal_pixels=focal,
                                          ortho_scale=ortho_scale, width_pixels=span)
-    return quality.choose(cache["medium"], ppv, inside, float(s.target_error), voxels=int(np.prod(shape)))
+    # The camera looks along its local -Z.
+    along = camera.data.type == "ORTHO" and quality.along_a_grid_axis(m, shape, -cam_m[:3, 2])
+    return quality.choose(cache["medium"], ppv, inside, float(s.target_error), voxels=int(np.prod(shape)),
+                          along_axis=along)
