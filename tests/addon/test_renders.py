@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 import scenes as S
-from addon.blender import state
+from addon.blender import handlers, state
 
 MIN_PSNR = 38.0
 
@@ -25,10 +25,19 @@ def _compare(scene, tmp_path, label, setting=("CUBIC", 3)):
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
     rv = S.render_exr(scene, tmp_path / "eevee_rayvolume.exr")
     p_own, p_rv = S.psnr(own, ref), S.psnr(rv, ref)
+    # Quality = Auto, the default (issue 21's floors): within 1 dB of the fixed method above (cubic +
+    # sub-grid 3, the best fixed one on these scenes, docs/quality.md) and 2 dB above Eevee's own.
+    scene.rayvolume.quality = "AUTO"
+    handlers.update_scene(scene, bpy.context.evaluated_depsgraph_get())
+    choices = [v.choice for v in state.of_scene(scene).volumes.values()]
+    assert choices and all(c is not None and not c.reason.startswith("custom") for c in choices)
+    p_auto = S.psnr(S.render_exr(scene, tmp_path / "eevee_auto.exr"), ref)
     print(f"\n[{label}] PSNR vs Cycles: Eevee + rayvolume ({setting[0].lower()}, subgrid {setting[1]}) "
-          f"{p_rv:.2f} dB, Eevee volumetrics (defaults) {p_own:.2f} dB")
+          f"{p_rv:.2f} dB, Auto ({'; '.join(c.reason for c in choices)}) {p_auto:.2f} dB, "
+          f"Eevee volumetrics (defaults) {p_own:.2f} dB")
     assert p_rv >= MIN_PSNR
     assert p_rv > p_own
+    assert p_auto >= p_rv - 1.0 and p_auto >= p_own + 2.0
     return ref, own
 
 
