@@ -132,5 +132,22 @@ def main(argv=None):
     print(f"rayvolume farm: {msg}", flush=True)
 
 
+def exit_on_the_bpy_module(run_main):
+    """Run run_main() and end the process with its status at once, flushed: the bpy 4.2 module can
+    crash in its interpreter teardown (status -11 instead of 0 or 1; tests/addon/test_farm.py)."""
+    try:
+        run_main()
+        code = 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    import bpy
+    if bpy.app.binary_path:     # Blender itself: its own exit
+        main()
+    else:
+        exit_on_the_bpy_module(main)

@@ -58,9 +58,11 @@ class Grid:
 
     @classmethod
     def from_dense(cls, name, array, ijk=(0, 0, 0), voxel_size=1.0, matrix=None, tolerance=0.0,
-                   background=0.0):
+                   background=0.0, allow_nonfinite=False):
         """array (nx,ny,nz) or (nx,ny,nz,3): voxel (i,j,k) gets grid index ijk+(i,j,k); voxels within
-        tolerance of the background are inactive (as openvdb's copyFromArray)."""
+        tolerance of the background are inactive (as openvdb's copyFromArray). Non-finite values
+        are refused unless allow_nonfinite (a file as a broken simulation writes it, for tests); they
+        are then active, as in openvdb."""
         a = np.asarray(array)
         if a.ndim == 4 and a.shape[3] == 3:
             vt = "vec3s"
@@ -68,7 +70,7 @@ class Grid:
             vt = "double" if a.dtype == np.float64 else "float"
         else:
             raise VDBError(f"array: need shape (nx,ny,nz) or (nx,ny,nz,3), got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not allow_nonfinite and not np.all(np.isfinite(a)):
             raise VDBError(f"array: grid {name!r} has non-finite values")
         if matrix is None:
             matrix = np.diag([float(voxel_size)] * 3 + [1.0])
@@ -77,6 +79,8 @@ class Grid:
         a = a.astype(dtype, copy=False)
         diff = np.abs(a - g.background)
         active = (diff.max(axis=3) if ch > 1 else diff) > tolerance
+        if allow_nonfinite:     # NaN compares false above
+            active |= ~np.isfinite(a).all(axis=3) if ch > 1 else ~np.isfinite(a)
         ijk = np.asarray(ijk, np.int64)
         lo = (ijk // 8) * 8
         hi = -((-(ijk + a.shape[:3])) // 8) * 8

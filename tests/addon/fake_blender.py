@@ -82,4 +82,8 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    # Ends at once, flushed: the bpy 4.2 module can crash in its interpreter teardown (-11).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -25,7 +25,7 @@ def write_vdb(path, grids, voxel_size=0.1, ijk=(0, 0, 0)):
     ov = openvdb()
     if ov is None:
         vdb_io.write(str(path), [vdb_io.Grid.from_dense(name, np.asarray(arr, np.float32), ijk=ijk,
-                                                        voxel_size=voxel_size)
+                                                        voxel_size=voxel_size, allow_nonfinite=True)
                                  for name, arr in grids.items()])
         return str(path)
     out = []
@@ -65,6 +65,14 @@ def ball(n=24, radius=0.45, soft=0.15, value=1.0):
 def slab(shape=(24, 24, 24), value=1.0):
     a = np.full(shape, value, dtype=np.float32)
     return a
+
+
+def resolution_by_size(node):
+    """Mesh / Points to Volume by voxel size: an input socket from Blender 4.3 on, a property in 4.2."""
+    if "Resolution Mode" in node.inputs:
+        node.inputs["Resolution Mode"].default_value = "Size"
+    else:
+        node.resolution_mode = "VOXEL_SIZE"
 
 
 def volume_object(path, name="Fog", material=None, location=(0, 0, 0)):

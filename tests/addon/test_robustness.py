@@ -164,7 +164,7 @@ def test_mesh_to_volume_of_two_cubes_far_apart_is_refused(addon_on, tmp_path):
     ng.links.new(a.outputs[0], join.inputs[0])
     ng.links.new(tr.outputs[0], join.inputs[0])
     mv = ng.nodes.new("GeometryNodeMeshToVolume")
-    mv.inputs["Resolution Mode"].default_value = "Size"
+    S.resolution_by_size(mv)
     mv.inputs["Voxel Size"].default_value = 0.02
     ng.links.new(join.outputs[0], mv.inputs["Mesh"])
     sm = ng.nodes.new("GeometryNodeSetMaterial")

@@ -14,7 +14,7 @@ import numpy as np
 from mathutils import Matrix
 
 import scenes as S
-from addon.blender.build import volume_update
+from addon.blender.build import grids_read, volume_update
 
 W, H = 96, 54
 MIN_PSNR = 48.0
@@ -102,7 +102,11 @@ def test_scaled_rotated_mirrored_parented_and_sheared_volumes(addon_on, tmp_path
         assert psnr[label] >= psnr["none"] - 1.0, label
     for label in ("parent (2, 2, 0.5)", "own scale (2, 2, 0.5)"):
         assert on_volume[label] >= on_volume["none"] - 1.0, label
-    assert S.psnr(images["mirrored (-1, 1, 1)"], images["none"]) >= 90.0
+    if grids_read.RENDER_INDEX_OFFSET == 0.0:
+        # The blob is symmetric about the object's origin: mirrored, it is the same picture. Not on
+        # Blender 4.x, whose renderers place voxels half a voxel along +index, so mirroring moves
+        # the blob by a voxel there (Cycles too; the PSNRs above hold on both).
+        assert S.psnr(images["mirrored (-1, 1, 1)"], images["none"]) >= 90.0
     # A scaled parent is its scale on the object itself.
     assert S.psnr(images["parent (2, 2, 0.5)"], images["own scale (2, 2, 0.5)"]) >= 90.0
 

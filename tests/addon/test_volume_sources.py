@@ -55,7 +55,7 @@ def mesh_to_volume(ng, gin):
     sph = ng.nodes.new("GeometryNodeMeshUVSphere")
     sph.inputs["Radius"].default_value = 1.6
     mv = ng.nodes.new("GeometryNodeMeshToVolume")
-    mv.inputs["Resolution Mode"].default_value = "Size"
+    S.resolution_by_size(mv)
     mv.inputs["Voxel Size"].default_value = 0.1
     mv.inputs["Density"].default_value = 0.8
     ng.links.new(sph.outputs["Mesh"], mv.inputs["Mesh"])
@@ -70,7 +70,7 @@ def points_to_volume(ng, gin):
     rnd.inputs[0].default_value, rnd.inputs[1].default_value = (-1.3,) * 3, (1.3,) * 3
     ng.links.new(rnd.outputs[0], pts.inputs["Position"])
     pv = ng.nodes.new("GeometryNodePointsToVolume")
-    pv.inputs["Resolution Mode"].default_value = "Size"
+    S.resolution_by_size(pv)
     pv.inputs["Voxel Size"].default_value = 0.1
     pv.inputs["Density"].default_value, pv.inputs["Radius"].default_value = 1.0, 0.7
     ng.links.new(pts.outputs[0], pv.inputs["Points"])
