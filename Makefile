@@ -26,8 +26,13 @@ $(VENV)/.stamp-core: $(STAMP) $(CORE_SRC)
 	$(VPY) -m pip install -q --no-build-isolation --no-deps --force-reinstall ./rayvolume_core
 	touch $@
 
+# Tests marked heavy_shaders (pytest.ini) run in a second process with LLVM's optimisation passes
+# off: Mesa's llvmpipe compiles their shaders in seconds instead of minutes there (docs/development.md).
+HEAVY := GALLIVM_PERF=nopt
+
 test: core test-clang
-	$(VPY) -m pytest -q tests
+	$(VPY) -m pytest -q tests -m "not heavy_shaders"
+	$(HEAVY) $(VPY) -m pytest -q tests -m heavy_shaders
 
 test-core: core
 	$(VPY) -m pytest -q tests/core
@@ -36,7 +41,8 @@ test-logic: core
 	$(VPY) -m pytest -q tests/logic
 
 test-addon: core
-	$(VPY) -m pytest -q tests/addon
+	$(VPY) -m pytest -q tests/addon -m "not heavy_shaders"
+	$(HEAVY) $(VPY) -m pytest -q tests/addon -m heavy_shaders
 
 bench: core
 	$(VPY) -m rayvolume_core.bench --out docs
@@ -107,7 +113,8 @@ $(COMPAT)/.stamp-$(COMPAT_BPY):
 
 test-compat: $(COMPAT)/.stamp-$(COMPAT_BPY)
 	$(COMPAT)/bin/python -m pip install -q --no-build-isolation --no-deps --force-reinstall ./rayvolume_core
-	$(COMPAT)/bin/python -m pytest -q tests/logic tests/addon
+	$(COMPAT)/bin/python -m pytest -q tests/logic tests/addon -m "not heavy_shaders"
+	$(HEAVY) $(COMPAT)/bin/python -m pytest -q tests/addon -m heavy_shaders
 
 clean:
 	rm -rf $(VENV) $(COMPAT) build out dist rayvolume_core/build

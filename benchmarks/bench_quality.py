@@ -81,7 +81,8 @@ def worker(name, out, rounds, cycles_samples):
     def settings(engine):
         if kind == "test":          # as the render tests: tests/addon/scenes.render_settings
             S.render_settings(scene, "CYCLES" if engine == "CYCLES" else "BLENDER_EEVEE",
-                              samples=(cycles_samples or 64) if engine == "CYCLES" else None)
+                              samples=(cycles_samples or 64) if engine == "CYCLES" else None,
+                              shadows=True)   # as measured in docs/quality.md
             scene.world = world     # render_settings clears it; the wide and lit scenes have one
             if engine == "CYCLES" and name in LIT:
                 import test_lighting

@@ -161,7 +161,7 @@ def worker(name, mode, samples, size, repeat):
         scene = bpy.context.scene
         BUILT[name](bpy, S, tmp)
         world = scene.world
-        S.render_settings(scene, "BLENDER_EEVEE", samples=samples)
+        S.render_settings(scene, "BLENDER_EEVEE", samples=samples, shadows=True)
         scene.world = world            # render_settings clears it; the lit scenes have one
     scene.render.engine = "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in \
         bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys() else "BLENDER_EEVEE"

@@ -175,7 +175,11 @@ def look_at(ob, target):
     ob.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
 
 
-def render_settings(scene, engine, width=160, height=90, samples=None):
+def render_settings(scene, engine, width=160, height=90, samples=None, shadows=None):
+    """The render tests' settings. shadows: Eevee's shadows (scene.eevee.use_shadows); by default on
+    only where the scene holds a light. Without one they change nothing in the picture (the world
+    is one colour: no sun to extract) but cost every render after a process's first 4-8x
+    (docs/render-cost.md); scenes that measure that cost pass True."""
     items = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
     if engine == "BLENDER_EEVEE" and "BLENDER_EEVEE_NEXT" in items:
         engine = "BLENDER_EEVEE_NEXT"       # Blender 4.2-4.5 name of Eevee
@@ -205,6 +209,7 @@ def render_settings(scene, engine, width=160, height=90, samples=None):
     else:
         e = scene.eevee
         e.taa_render_samples = samples or 16
+        e.use_shadows = any(o.type == "LIGHT" for o in scene.objects) if shadows is None else shadows
     scene.render.filter_size = 1.0
 
 

@@ -43,9 +43,14 @@ def _render(scene, tmp_path, lit=False):
     return ref, own, rv
 
 
-# Five volumes (camera ((0, -13.5, 4.2), (0, 0.6, 0.8))): 58.29 dB, but their composites on one
-# ground take Mesa minutes to compile, more than `make test` can spend (docs/method.md, section 9).
-@pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8)))])
+# Five composites on one ground: Mesa's llvmpipe optimises that shader for 11 minutes (three: 23 s
+# for the whole render), 20 s without LLVM's optimisation passes, so `make test` runs these cases in
+# its heavy_shaders process (GALLIVM_PERF=nopt; docs/method.md, section 9).
+FIVE = pytest.mark.heavy_shaders
+
+
+@pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8))),
+                                    pytest.param(5, ((0.0, -13.5, 4.2), (0, 0.6, 0.8)), marks=FIVE)])
 def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
     scene = bpy.context.scene
     vols = _volumes(tmp_path, n, S.fog_material(density=1.5, emission=(0.8, 0.7, 0.6), strength=0.8))
@@ -72,17 +77,18 @@ def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
     assert not any(n.get("rayvolume") is not None or n.name.startswith("RV_") for n in mat.node_tree.nodes)
 
 
-def test_ground_through_two_squashed_volumes_lit_by_a_sun(addon_on, tmp_path):
-    """Two squashed clouds over one diffuse ground under a sun: each casts its shadow on it.
-    (Two, not five: each composite on the ground adds two samplers (fog, sun shadow) to its shader,
-    and Mesa's software OpenGL takes tens of minutes of CPU to compile five lit ones; see
-    docs/method.md, section 9.)"""
-    scene, n = bpy.context.scene, 2
+@pytest.mark.parametrize("n, cam", [(2, ((0.0, -9.0, 3.6), (0, 0.6, 0.6))),
+                                    pytest.param(5, ((0.0, -15.5, 5.6), (0, 0.9, 0.6)), marks=FIVE)])
+def test_ground_through_squashed_volumes_lit_by_a_sun(addon_on, tmp_path, n, cam):
+    """Two, and five, squashed clouds over one diffuse ground under a sun: each casts its shadow
+    on it. (Each composite on the ground adds two samplers, fog and sun shadow, to its shader; five
+    run as heavy_shaders, above.)"""
+    scene = bpy.context.scene
     _volumes(tmp_path, n, cloud_material(density=3.0), scale=(1.0, 1.0, 0.7))
     S.mesh_object("plane", "Ground", diffuse_material("Ground", (0.8, 0.8, 0.8)),
                   location=(0, 0, 0.7), scale=(80, 80, 1))
     light("SUN", "Sun", (0.6, -2.0, 9.0), target=(0.3, 0.5, 0.0), energy=2.5)
-    S.camera((0.0, -9.0, 3.6), (0, 0.6, 0.6), lens=35)
+    S.camera(*cam, lens=35)
     ref, own, rv = _render(scene, tmp_path, lit=True)
     p, p_own = S.psnr(rv, ref), S.psnr(own, ref)
     print(f"\n[ground through {n} lit volumes] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "

@@ -46,7 +46,7 @@ def _scene(tmp_path):
     S.mesh_object("plane", "Ground", S.emissive_material("Ground", (0.2, 0.2, 0.2)),
                   location=(0.8, 0.8, 0.3), scale=(60, 60, 1))
     S.camera((4.0, -2.0, 2.0), (0.8, 0.8, 0.8))
-    S.render_settings(bpy.context.scene, "BLENDER_EEVEE", samples=1)
+    S.render_settings(bpy.context.scene, "BLENDER_EEVEE", samples=1, shadows=True)   # the cost is theirs
     return opaque, glass, bpy.data.materials["Ground"]
 
 
