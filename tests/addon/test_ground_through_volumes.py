@@ -46,11 +46,11 @@ def _render(scene, tmp_path, lit=False):
 # Five composites on one ground: Mesa's llvmpipe optimises that shader for 11 minutes (three: 23 s
 # for the whole render), 20 s without LLVM's optimisation passes, so `make test` runs these cases in
 # its heavy_shaders process (GALLIVM_PERF=nopt; docs/method.md, section 9).
-FIVE = pytest.mark.heavy_shaders
+HEAVY_SHADERS = pytest.mark.heavy_shaders
 
 
 @pytest.mark.parametrize("n, cam", [(2, ((0.0, -7.2, 2.6), (0, 0.3, 0.8))),
-                                    pytest.param(5, ((0.0, -13.5, 4.2), (0, 0.6, 0.8)), marks=FIVE)])
+                                    pytest.param(5, ((0.0, -13.5, 4.2), (0, 0.6, 0.8)), marks=HEAVY_SHADERS)])
 def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
     scene = bpy.context.scene
     vols = _volumes(tmp_path, n, S.fog_material(density=1.5, emission=(0.8, 0.7, 0.6), strength=0.8))
@@ -78,7 +78,7 @@ def test_ground_through_separate_volumes(addon_on, tmp_path, n, cam):
 
 
 @pytest.mark.parametrize("n, cam", [(2, ((0.0, -9.0, 3.6), (0, 0.6, 0.6))),
-                                    pytest.param(5, ((0.0, -15.5, 5.6), (0, 0.9, 0.6)), marks=FIVE)])
+                                    pytest.param(5, ((0.0, -15.5, 5.6), (0, 0.9, 0.6)), marks=HEAVY_SHADERS)])
 def test_ground_through_squashed_volumes_lit_by_a_sun(addon_on, tmp_path, n, cam):
     """Two, and five, squashed clouds over one diffuse ground under a sun: each casts its shadow
     on it. (Each composite on the ground adds two samplers, fog and sun shadow, to its shader; five
