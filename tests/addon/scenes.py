@@ -220,8 +220,9 @@ def render_exr(scene, path):
     return read_exr(str(path))
 
 
-def read_exr(path):
-    """Linear RGB (height, width, 3), top row first; Blender's own loader without OpenImageIO."""
+def read_exr(path, channels=3):
+    """Linear RGB (height, width, 3), or RGBA with channels=4 (an RGBA file), top row first;
+    Blender's own loader without OpenImageIO."""
     if hasattr(bpy.utils, "expose_bundled_modules"):
         bpy.utils.expose_bundled_modules()
     try:
@@ -233,13 +234,13 @@ def read_exr(path):
             w, h = img.size
             px = np.empty(w * h * img.channels, np.float32)
             img.pixels.foreach_get(px)
-            return px.reshape(h, w, img.channels)[::-1, :, :3].copy()
+            return px.reshape(h, w, img.channels)[::-1, :, :channels].copy()
         finally:
             bpy.data.images.remove(img)
     inp = oiio.ImageInput.open(path)
     px = inp.read_image("float")
     inp.close()
-    return np.asarray(px)[..., :3]
+    return np.asarray(px)[..., :channels]
 
 
 def psnr(a, b, peak=1.0):
