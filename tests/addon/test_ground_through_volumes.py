@@ -1,6 +1,7 @@
 """One mesh through several separate volumes (a ground under fog patches, smoke columns over one
 street), against Cycles: the mesh composites every volume in front of it and receives the sun
-shadow of every volume between it and the sun (docs/method.md, section 6 "Surfaces").
+shadow of every volume between it and the sun (docs/method.md, section 6 "Surfaces"); and a volume
+behind another along the view.
 
 The volumes share one material and one grid; their boxes do not overlap, so they stay separate
 volumes (not one overlap group). 160x90, Cycles as in test_renders.py.
@@ -106,3 +107,28 @@ def test_ground_through_squashed_volumes_lit_by_a_sun(addon_on, tmp_path, n, cam
           f"largest error {err.max() if err.size else 0:.3f}")
     assert min(bands) >= 10
     assert err.max() < 0.05
+
+
+def test_separate_volume_behind_another_along_the_view(addon_on, tmp_path):
+    """Two separate volumes one behind the other, the back one half hidden by the front one: its
+    fog must show through the front one's, drawn in the right order (each hull blends over what is
+    behind it)."""
+    scene = bpy.context.scene
+    path = S.write_vdb(tmp_path / "blob.vdb", {"density": S.ball(24, radius=0.45, soft=0.3)}, voxel_size=0.1,
+                       ijk=(-12, -12, -12))
+    S.volume_object(path, name="Front", material=S.fog_material(density=2.0, emission=(0.8, 0.5, 0.3), strength=1.0))
+    S.volume_object(path, name="Back", material=S.fog_material(density=2.0, emission=(0.2, 0.5, 0.9), strength=1.0),
+                    location=(0.9, 3.0, 0.3))
+    S.camera((-0.5, -6.0, 0.2), (0.4, 1.5, 0.15), lens=50)
+    ref, own, rv = _render(scene, tmp_path)
+    p, p_own = S.psnr(rv, ref), S.psnr(own, ref)
+    print(f"\n[volume behind a volume] Eevee + rayvolume {p:.2f} dB, Eevee volumetrics {p_own:.2f} dB, "
+          f"mean / Cycles' {rv.mean() / ref.mean():.4f}")
+    assert len(scene_setup.hulls(scene)) == 2                   # separate volumes, no group
+    # The back one is partly behind the front one on screen: their centres 0.15 frame apart, the
+    # front one's box over half the frame wide.
+    front, back = (world_to_camera_view(scene, scene.camera, bpy.data.objects[n].matrix_world.translation)
+                   for n in ("Front", "Back"))
+    assert back.z > front.z and (back.xy - front.xy).length < 0.2
+    assert p >= 55.0                                            # measured 63.04 dB (Eevee's own 40.38)
+    assert abs(rv.mean() / ref.mean() - 1.0) <= 0.005
