@@ -213,11 +213,12 @@ def render_settings(scene, engine, width=160, height=90, samples=None, shadows=N
     scene.render.filter_size = 1.0
 
 
-def render_exr(scene, path):
-    """Render the current frame and return the linear RGB float image (height, width, 3)."""
+def render_exr(scene, path, channels=3):
+    """Render the current frame and return the linear float image (height, width, channels):
+    RGB, or RGBA with channels=4 (the scene set to write RGBA)."""
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
-    return read_exr(str(path))
+    return read_exr(str(path), channels)
 
 
 def read_exr(path, channels=3):

@@ -5,7 +5,6 @@ follows the camera's own view frame (camera_math), so each of these must draw th
 Cycles. One scene, one material: Eevee compiles once. 96x54 (54x96 for the portrait frame).
 """
 import bpy
-import numpy as np
 
 import scenes as S
 
@@ -26,9 +25,7 @@ def _render(scene, engine, path, size, alpha=False):
     if alpha:
         scene.render.film_transparent = True
         scene.render.image_settings.color_mode = "RGBA"
-    scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
-    return S.read_exr(str(path), channels=4) if alpha else S.read_exr(str(path))
+    return S.render_exr(scene, path, channels=4 if alpha else 3)
 
 
 def test_camera_and_output_settings_render_like_cycles(addon_on, tmp_path):
