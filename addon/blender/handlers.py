@@ -3,10 +3,11 @@ import bpy
 from bpy.app.handlers import persistent
 
 from . import names, scene_setup, state
-from .build import volume_slices
+from .build import compositing, volume_slices
 from .shading import wrap_materials
 
 _busy = False   # our own image/mesh writes trigger depsgraph updates; do not recurse into them
+_render_job = False     # between render_init and render_complete / render_cancel (compositing.py)
 
 
 def _active(scene):
@@ -23,12 +24,15 @@ def update_scene(scene, depsgraph, tidy=False):
     try:
         if depsgraph is None:
             depsgraph = bpy.context.evaluated_depsgraph_get()
-        return scene_setup.refresh(scene, depsgraph, tidy=tidy)
+        built = scene_setup.refresh(scene, depsgraph, tidy=tidy)
     except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
         scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
         return 0
     finally:
         _busy = False
+    # After every rebuild, also each frame of an animation render: the constants follow the build.
+    _composite_directly(scene, depsgraph, _render_job)
+    return built
 
 
 def _rendering():
@@ -56,7 +60,43 @@ def on_render_pre(scene, depsgraph=None):
             scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
     if not _active(scene):
         return
+    global _render_job
+    _render_job = True
     update_scene(scene, depsgraph)
+
+
+def _composite_directly(scene, depsgraph, rendering):
+    global _busy
+    _busy = True            # our node values and the hulls' visibility are depsgraph updates too
+    try:
+        if depsgraph is None:
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+        compositing.update(scene, depsgraph, rendering)
+    except Exception as e:  # noqa: BLE001 (a handler never raises into Blender; the hull stays)
+        compositing.switch(scene, False)
+        scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
+    finally:
+        _busy = False
+
+
+@persistent
+def on_render_init(*_args):
+    global _render_job
+    _render_job = True
+
+
+@persistent
+def on_render_end(*_args):
+    # The viewport draws the hull again (direct compositing is for renders: build/compositing.py).
+    global _render_job
+    _render_job = False
+    for scene in bpy.data.scenes:
+        s = getattr(scene, "rayvolume", None)
+        if s is not None and s.is_setup:
+            try:
+                compositing.switch(scene, False)
+            except Exception as e:  # noqa: BLE001
+                print(f"rayvolume: scene '{scene.name}' after rendering: {e}")
 
 
 def _follow_surface(material):
@@ -144,6 +184,7 @@ def on_load_post(*_args):
 
 
 HANDLERS = (("frame_change_post", on_frame_change), ("render_pre", on_render_pre),
+            ("render_init", on_render_init), ("render_complete", on_render_end), ("render_cancel", on_render_end),
             ("depsgraph_update_post", on_depsgraph_update), ("save_pre", on_save_pre),
             ("save_post", on_save_post), ("load_post", on_load_post))
 

@@ -17,7 +17,7 @@ KIND_KEY = "rayvolume_kind"    # on a volume's datablocks: which part ("hull", "
 COLLECTION = PREFIX + "rayvolume"
 COMPOSITE_TRANSPARENCY = "Transparency"  # composite group output: the transparency to add back (wrap_materials)
 
-NODE_VERSION = 7             # bump when the generated node trees change shape
+NODE_VERSION = 8             # bump when the generated node trees change shape
 
 
 def tagged(idblock):

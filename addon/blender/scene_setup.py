@@ -6,9 +6,10 @@ import numpy as np
 from mathutils import Vector
 
 from ..logic import camera_math
+from ..logic import compositing as logic_compositing
 from . import names, state
-from .build import joint_volumes, overlap_methods, shadows, volume_slices, volume_update
-from .shading import mesh_index, node_groups, wrap_materials
+from .build import compositing, joint_volumes, overlap_methods, shadows, volume_slices, volume_update
+from .shading import mesh_index, node_groups, wrap_materials, wrap_world
 
 def errors(scene):
     """Problems from handler runs (no operator to report them to), shown in the panel."""
@@ -84,14 +85,20 @@ def _world_box(obj):
 
 
 def _wrap_meshes(scene, obj, composite, corners_object, reports):
+    """The meshes in the volume's box, and those behind it from the camera (direct compositing,
+    build/compositing.py, composites the fog on them instead of the hull)."""
     m = camera_math.as_matrix(obj.matrix_world)
     cw = (m @ np.c_[corners_object, np.ones(len(corners_object))].T).T[:, :3]
     vmin, vmax = cw.min(axis=0), cw.max(axis=0)
+    cam = volume_update.active_camera(scene)
+    cmw = camera_math.as_matrix(cam.matrix_world)
+    ortho = cam.data.type == "ORTHO"
     for o in scene.objects:
         if o.type != "MESH" or names.tagged(o) or not o.visible_get():
             continue
         bmin, bmax = _world_box(o)
-        if not camera_math.boxes_overlap(vmin, vmax, bmin, bmax):
+        if not camera_math.boxes_overlap(vmin, vmax, bmin, bmax) and not logic_compositing.is_behind(
+                compositing.world_corners(o), cw, cmw, ortho, cam.data.clip_start):
             continue
         for slot in o.material_slots:
             mat = slot.material
@@ -102,6 +109,31 @@ def _wrap_meshes(scene, obj, composite, corners_object, reports):
             ok, warn = wrap_materials.wrap_surface(mat, composite)
             if warn:
                 reports.append(("WARNING", f"{o.name}: {warn}"))
+
+
+def _wrap_world(scene, obj, sampler, reports):
+    group = node_groups.world_composite_group(scene, obj, sampler)
+    if group is None:
+        return
+    world = scene.world
+    if world is None:
+        # Eevee draws no world as black; a black world of ours (Remove deletes it) draws the same
+        # and carries the fog over it.
+        world = bpy.data.worlds.new(names.PREFIX + "world")
+        names.tag(world)
+        names.mark_part(world, state.identity(scene, create=True), None, "world")
+        if world.node_tree is None:
+            world.use_nodes = True
+        bg = next((n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground"), None)
+        if bg is not None:
+            bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+        world.color = (0.0, 0.0, 0.0)
+        scene.world = world
+    if wrap_world.is_stale(world):      # wrapped by an older version: wrap it anew
+        wrap_world.unwrap(world)
+    note = wrap_world.wrap(world, group)
+    if note:
+        reports.append(("INFO", note))
 
 
 def candidate_volumes(scene):
@@ -210,6 +242,7 @@ def setup(scene, depsgraph):
                 if wrap_materials.hide_from_eevee(mat) is not None:
                     hidden.append(mat)
             _wrap_meshes(scene, obj, composite, st["corners"], reports)
+            _wrap_world(scene, obj, sampler, reports)
             mesh_index.update(scene, depsgraph, obj, composite)
             shadows.setup(scene, obj, composite, st["corners"], hull, reports)
         except Exception as e:  # noqa: BLE001 (one volume's problem: report it, carry on)
@@ -273,6 +306,10 @@ def _remove_volume(scene, volume_id):
     if composite is not None:
         for mat in bpy.data.materials:
             wrap_materials.detach(mat, composite)
+    world_group = state.part(bpy.data.node_groups, scene, volume_id, "world_composite")
+    if world_group is not None:
+        for world in bpy.data.worlds:
+            wrap_world.detach(world, world_group)
     for coll, db in list(_parts(scene, volume_id)):
         coll.remove(db)
     if volume_id is not None:
@@ -441,11 +478,19 @@ def remove(scene):
             continue
         for g in composites:
             wrap_materials.detach(mat, g)
+    world_groups = [g for g in bpy.data.node_groups if _mine(g, sid, alone)
+                    and g.get(names.KIND_KEY) == "world_composite"]
+    for world in bpy.data.worlds:
+        if alone and wrap_world.is_wrapped(world):
+            wrap_world.unwrap(world)
+            continue
+        for g in world_groups:
+            wrap_world.detach(world, g)
     ids = {db.get(names.VOLUME_KEY) for attr in PART_COLLECTIONS for db in getattr(bpy.data, attr)
            if _mine(db, sid, alone)} - {None}
     mesh_index.clear(bpy.data.objects, None if alone else ids)
     for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.node_groups,
-                 bpy.data.images, bpy.data.collections):
+                 bpy.data.images, bpy.data.collections, bpy.data.worlds):
         for db in [d for d in coll if _mine(d, sid, alone)]:
             coll.remove(db)
     for act in [a for a in bpy.data.actions if names.tagged(a) and (a.users == 0 or _mine(a, sid, alone))]:

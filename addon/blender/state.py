@@ -68,6 +68,7 @@ class SceneState:
         self.slice_updates = 0      # slice geometry updates so far
         self.errors = []            # from handler runs (no operator to report to); shown in the panel
         self.copies = {}            # volume id -> name of the volume it was copied from (Set Up reports it)
+        self.compositing = None     # (direct?, why not) of the last render (build/compositing.py)
 
     def volume(self, volume_id):
         vs = self.volumes.get(volume_id)

@@ -16,7 +16,8 @@ for p in (ROOT, HERE):
 
 import bpy  # noqa: E402
 
-HANDLER_LISTS = ("frame_change_pre", "frame_change_post", "render_pre", "render_post",
+HANDLER_LISTS = ("frame_change_pre", "frame_change_post", "render_pre", "render_post", "render_init",
+                 "render_complete", "render_cancel",
                  "depsgraph_update_pre", "depsgraph_update_post", "load_post", "save_pre", "save_post")
 
 

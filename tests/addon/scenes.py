@@ -179,7 +179,8 @@ def render_settings(scene, engine, width=160, height=90, samples=None, shadows=N
     """The render tests' settings. shadows: Eevee's shadows (scene.eevee.use_shadows); by default on
     only where the scene holds a light. Without one they change nothing in the picture (the world
     is one colour: no sun to extract) but cost every render after a process's first 4-8x
-    (docs/render-cost.md); scenes that measure that cost pass True."""
+    (docs/render-cost.md); scenes that measure that cost pass True. The world is left as it is
+    (the tests' files start with none: black in both engines; Set Up then adds a black one)."""
     items = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
     if engine == "BLENDER_EEVEE" and "BLENDER_EEVEE_NEXT" in items:
         engine = "BLENDER_EEVEE_NEXT"       # Blender 4.2-4.5 name of Eevee
@@ -193,7 +194,6 @@ def render_settings(scene, engine, width=160, height=90, samples=None, shadows=N
     scene.view_settings.gamma = 1.0
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"
-    scene.world = None
     if engine == "CYCLES":
         c = scene.cycles
         c.device = "CPU"

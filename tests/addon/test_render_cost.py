@@ -8,7 +8,7 @@ casters). A wrapped opaque surface must therefore carry none; a translucent one 
 import bpy
 
 import scenes as S
-from addon.blender import names
+from addon.blender import names, state
 from addon.blender.shading import wrap_materials
 
 
@@ -110,6 +110,10 @@ def test_the_panel_names_the_users_settings_that_cost(addon_on, tmp_path):
     scene = bpy.context.scene
     scene.world = bpy.data.worlds.new("World")
     assert bpy.ops.rayvolume.setup() == {"FINISHED"}
+    ss = state.of_scene(scene)
+    ss.compositing = (True, "")                                # a render without the hull: no second update
+    assert not any("sun shadow" in n for n in panel.render_cost_notes(scene))
+    ss.compositing = (False, "the film is transparent (the world is not drawn)")
     notes = panel.render_cost_notes(scene)
     assert any("sun shadow" in n for n in notes)
     assert [n for n in notes if "Transparent Shadows" in n] == [n for n in notes if "'Glass'" in n]

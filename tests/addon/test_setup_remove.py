@@ -74,7 +74,8 @@ def test_setup_twice_changes_nothing_more(addon_on, tmp_path):
     first = scene_snapshot()
     ours = {c: [n for n in v if n.startswith(names.PREFIX)] for c, v in first[0].items()}
     assert ours["objects"] == ["RV_hull_Fog"] and ours["images"] == ["RV_atlas_Fog"]
-    assert ours["node_groups"] == ["RV_composite_Fog", "RV_sampler_Fog"]
+    assert ours["node_groups"] == ["RV_composite_Fog", "RV_sampler_Fog", "RV_world_composite_Fog"]
+    assert ours["worlds"] == ["RV_world"]       # the scene had none (Eevee draws that black too)
     assert bpy.data.materials["Red"].get(names.WRAP_KEY)           # intersects the fog
     assert not bpy.data.materials["Blue"].get(names.WRAP_KEY)      # far away: left alone
     assert bpy.data.materials["FogMat"].get(names.WRAP_KEY)        # hidden from Eevee

@@ -252,8 +252,39 @@ def composite_frame(group, sampler, volume_object):
     gout = w.node("NodeGroupOutput")
     samp = w.node("ShaderNodeGroup", name="RV_sampler")
     samp.node_tree = sampler
-    w.feed(samp.inputs["Index"], index_from_object_space(w, volume_object))
+    w.feed(samp.inputs["Index"], clamp_to_exit(w, index_from_object_space(w, volume_object)))
     return w, gin, gout, samp
+
+
+def _safe(w, d):
+    """A direction with no component exactly 0 (Blender's divide gives 0 for x / 0, not inf)."""
+    return w.combine(*(w.math("ADD", c, w.math("MULTIPLY", w.math("COMPARE", c, 0.0, 0.0), 1e-12))
+                       for c in w.separate(d)))
+
+
+def _ray_nodes(w):
+    """The per-frame ray constants (set_ray_constants): RV_direct on / off, RV_ray_k and RV_ray_e
+    (the ray direction at p is p k - e) and the box's far corner RV_box (n - 1)."""
+    direct = w.value("RV_direct", 0.0)
+    k = w.value("RV_ray_k", 1.0)
+    e = w.node("ShaderNodeCombineXYZ", name="RV_ray_e").outputs[0]
+    hi = w.node("ShaderNodeCombineXYZ", name="RV_box").outputs[0]
+    return direct, k, e, hi
+
+
+def clamp_to_exit(w, p):
+    """Direct compositing (logic/compositing.py, exit_point is its numpy twin): a point behind the
+    box along its view ray is moved back to where the ray leaves the box, so a surface behind the
+    volume composites the fog in front of it, C(z_e) and t(z_e), as the hull's back face did.
+    RV_direct 0 (the hull is drawn): p as it is."""
+    direct, k, e, hi = _ray_nodes(w)
+    d = _safe(w, w.vmath("SUBTRACT", w.vmath("SCALE", p, k), e))
+    far = w.vmath("MAXIMUM", w.vmath("DIVIDE", w.vmath("SCALE", p, -1.0), d),
+                  w.vmath("DIVIDE", w.vmath("SUBTRACT", hi, p), d))
+    fx, fy, fz = w.separate(far)
+    s_exit = w.math("MINIMUM", w.math("MINIMUM", fx, fy), fz)
+    u = w.math("MULTIPLY", w.math("MINIMUM", s_exit, 0.0), direct)
+    return w.vmath("ADD", p, w.vmath("SCALE", d, u))
 
 
 def _build_composite(group, sampler, volume_object):
@@ -301,6 +332,105 @@ def composite_group(scene, volume_object, sampler):
     g.nodes["RV_coords"].object = volume_object
     for s, k in zip(("r0", "r1", "r2", "off"), names.mesh_map_keys(state.identity(volume_object))):
         g.nodes[f"RV_mesh_{s}"].attribute_name = k      # made by an older version: keyed on the name
+    return g
+
+
+def set_ray_constants(group, ray, box_hi, direct):
+    """Direct compositing's per-frame values in a composite or world composite group, in place
+    (only those that changed: each write is a depsgraph update)."""
+    nodes = group.nodes
+
+    def put(sock, v):
+        v = tuple(float(x) for x in v) if hasattr(v, "__len__") else float(v)
+        cur = tuple(sock.default_value) if hasattr(v, "__len__") else sock.default_value
+        if cur != v:
+            sock.default_value = v
+
+    put(nodes["RV_direct"].outputs[0], 1.0 if direct else 0.0)
+    put(nodes["RV_ray_k"].outputs[0], ray["k"])
+    for name, v in (("RV_ray_e", ray["eye"]), ("RV_box", box_hi), ("RV_ray_o", ray["origin"]),
+                    ("RV_ray_ou", ray["origin_u"]), ("RV_ray_ov", ray["origin_v"]),
+                    ("RV_ray_dir", ray["direction"])):
+        n = nodes.get(name)
+        if n is not None:
+            for sock, x in zip(n.inputs, v):
+                put(sock, x)
+    for r in range(3):
+        n = nodes.get(f"RV_world_row{r}")
+        if n is not None:
+            put(n.inputs[1], ray["world_rows"][r])
+
+
+def is_direct(group):
+    n = group.nodes.get("RV_direct") if group is not None else None
+    return n is not None and n.outputs[0].default_value > 0.5
+
+
+# -- world composite -------------------------------------------------------------------------------
+def _build_world_composite(group, sampler):
+    """The world's camera rays through the volume: C + t x background at the ray's exit from the
+    box (direct compositing only; RV_direct 0, or any ray but a camera ray: the background as it is)."""
+    iface = group.interface
+    iface.new_socket("Shader", in_out="INPUT", socket_type="NodeSocketShader")
+    iface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    w = Wiring(group)
+    gin = w.node("NodeGroupInput")
+    gout = w.node("NodeGroupOutput")
+    direct, k, _, hi = _ray_nodes(w)
+    tc = w.node("ShaderNodeTexCoord")
+    # Perspective: from the eye along the view direction (Generated, in world space), mapped into
+    # index space by RV_world_row0..2; orthographic (k = 0): from the camera plane at the window
+    # position, along one direction.
+    rows = []
+    for r in range(3):
+        dn = w.node("ShaderNodeVectorMath", name=f"RV_world_row{r}", operation="DOT_PRODUCT")
+        w.feed(dn.inputs[0], tc.outputs["Generated"])
+        rows.append(dn.outputs["Value"])
+    const = {n: w.node("ShaderNodeCombineXYZ", name=n).outputs[0]
+             for n in ("RV_ray_dir", "RV_ray_o", "RV_ray_ou", "RV_ray_ov")}
+    d = _safe(w, w.vmath("ADD", w.vmath("SCALE", w.combine(*rows), k), const["RV_ray_dir"]))
+    wx, wy, _ = w.separate(tc.outputs["Window"])
+    o = w.vmath("ADD", const["RV_ray_o"], w.vmath("ADD", w.vmath("SCALE", const["RV_ray_ou"], wx),
+                                                  w.vmath("SCALE", const["RV_ray_ov"], wy)))
+    a = w.vmath("DIVIDE", w.vmath("SCALE", o, -1.0), d)
+    b = w.vmath("DIVIDE", w.vmath("SUBTRACT", hi, o), d)
+    nx, ny, nz = w.separate(w.vmath("MINIMUM", a, b))
+    fx, fy, fz = w.separate(w.vmath("MAXIMUM", a, b))
+    near = w.math("MAXIMUM", w.math("MAXIMUM", w.math("MAXIMUM", nx, ny), nz), 0.0)
+    far = w.math("MINIMUM", w.math("MINIMUM", fx, fy), fz)
+    miss = w.math("LESS_THAN", far, near)
+    # A ray that misses the box is sent far outside the grid: the sampler gives C = 0, t = 1 there.
+    q = w.vmath("ADD", w.vmath("ADD", o, w.vmath("SCALE", d, far)), w.vmath("SCALE", (-1e6, -1e6, -1e6), miss))
+    samp = w.node("ShaderNodeGroup", name="RV_sampler")
+    samp.node_tree = sampler
+    w.feed(samp.inputs["Index"], q)
+    em = w.node("ShaderNodeBackground")
+    w.feed(em.inputs["Color"], samp.outputs["Color"])
+    em.inputs["Strength"].default_value = 1.0
+    black = w.node("ShaderNodeBackground")
+    black.inputs["Strength"].default_value = 0.0
+    dim = w.node("ShaderNodeMixShader")
+    w.feed(dim.inputs["Fac"], samp.outputs["Transmittance"])
+    w.feed(dim.inputs[1], black.outputs[0])
+    w.feed(dim.inputs[2], gin.outputs["Shader"])
+    fogged = w.node("ShaderNodeAddShader")
+    w.feed(fogged.inputs[0], em.outputs[0])
+    w.feed(fogged.inputs[1], dim.outputs[0])
+    # Camera rays only: the world's lighting (its probe, its sun) is the background as it is.
+    lp = w.node("ShaderNodeLightPath")
+    pick = w.node("ShaderNodeMixShader")
+    w.feed(pick.inputs["Fac"], w.math("MULTIPLY", lp.outputs["Is Camera Ray"], direct))
+    w.feed(pick.inputs[1], gin.outputs["Shader"])
+    w.feed(pick.inputs[2], fogged.outputs[0])
+    w.feed(gout.inputs["Shader"], pick.outputs[0])
+
+
+def world_composite_group(scene, volume_object, sampler):
+    """None for coloured absorption (a background closure cannot be scaled per channel)."""
+    if RGB_OUTPUT in sampler.interface.items_tree:
+        return None
+    g = get_or_create(scene, volume_object, "world_composite", _build_world_composite, sampler)
+    g.nodes["RV_sampler"].node_tree = sampler
     return g
 
 

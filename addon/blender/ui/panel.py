@@ -102,20 +102,26 @@ class RAYVOLUME_PT_statistics(_RenderTab, bpy.types.Panel):
         row.operator("rayvolume.compare_cycles")
         if s.compare_psnr > 0.0:
             row.label(text=f"{s.compare_psnr:.1f} dB vs Cycles")
+        last = state.of_scene(context.scene, create=False).compositing
+        if last is not None:
+            col.label(text="Last render: the fog composited without the hull" if last[0]
+                      else f"Last render drew the hull: {last[1]}", icon="RENDER_STILL")
         for note in render_cost_notes(context.scene):
             col.label(text=note, icon="INFO")
 
 
 def render_cost_notes(scene):
     """The user's own settings that make Eevee slow with the ray-volume set up (docs/render-cost.md).
-    The hull has to be a blended surface, and Eevee updates its shadow maps once more per sample
-    for blended surfaces; a transparent surface with Transparent Shadows has its shadow re-rendered
-    every sample, through the fog compositing once wrapped (opaque ones are wrapped opaque)."""
+    Where a render has to draw the hull (a blended surface), Eevee updates its shadow maps once more
+    per sample; a transparent surface with Transparent Shadows has its shadow re-rendered every
+    sample, through the fog compositing once wrapped (opaque ones are wrapped opaque)."""
     if not scene.eevee.use_shadows:
         return []
     notes = []
     world = scene.world
-    if world is not None and world.use_sun_shadow and world.sun_threshold > 0.0:
+    last = state.of_scene(scene, create=False).compositing
+    hull_drawn = last is not None and not last[0]
+    if hull_drawn and world is not None and world.use_sun_shadow and world.sun_threshold > 0.0:
         notes.append("Slow: the world's sun shadow (World > Settings > Sun) is updated twice per sample "
                      "with the hull; turn it off if the world has no sun")
     for mat in bpy.data.materials:

@@ -1,0 +1,143 @@
+"""Wrap / unwrap the scene's world for direct compositing (logic/compositing.py).
+
+As with materials (wrap_materials.py): the user's World Output is retargeted from ALL to CYCLES and
+an Eevee output of ours (tagged) takes what it was wired to through one world composite group per
+volume. The record on the world (WRAP_KEY) lets unwrap() restore it exactly, also after a reload.
+Until a render turns direct compositing on (RV_direct), each group passes the background through.
+"""
+import json
+
+from .. import names
+
+OUTPUT = names.PREFIX + "world_output"
+COMPOSITE_NODE = names.PREFIX + "world_composite"
+
+
+def is_wrapped(world):
+    return world is not None and names.WRAP_KEY in world
+
+
+def _active_output(tree):
+    outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld" and n.get(names.TAG) is None]
+    for target in ("EEVEE", "ALL"):
+        for n in outs:
+            if n.target == target and n.is_active_output:
+                return n
+    for target in ("EEVEE", "ALL"):
+        for n in outs:
+            if n.target == target:
+                return n
+    return None
+
+
+def user_output(world):
+    tree = world.node_tree
+    if tree is None or not is_wrapped(world):
+        return None
+    marked = [n for n in tree.nodes if n.get(names.USER_OUTPUT_KEY) is not None]
+    if marked:
+        return marked[0]
+    return tree.nodes.get(json.loads(world[names.WRAP_KEY])["output"])
+
+
+def composite_nodes(world):
+    tree = world.node_tree if world is not None else None
+    if tree is None or not is_wrapped(world):
+        return []
+    found = [n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.get(names.TAG) is not None
+             and n.name.startswith(COMPOSITE_NODE)]
+    return sorted(found, key=lambda n: (len(n.name), n.name))
+
+
+def uses(world, group):
+    return any(n.node_tree is group for n in composite_nodes(world))
+
+
+def _our_output(tree):
+    return next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld" and n.get(names.TAG) is not None),
+                None)
+
+
+def wrap(world, group):
+    """One more volume's world composite in the world's Eevee output. -> warning or None."""
+    if world is None or group is None:
+        return None
+    if uses(world, group):
+        return None
+    if world.node_tree is None:
+        return f"world '{world.name}' does not use nodes; the hull composites the fog over it"
+    tree = world.node_tree
+    if not is_wrapped(world):
+        out = _active_output(tree)
+        if out is None or not out.inputs["Surface"].links:
+            return f"world '{world.name}' has no surface output; the hull composites the fog over it"
+        world[names.WRAP_KEY] = json.dumps({"output": out.name, "target": out.target,
+                                            "active": bool(out.is_active_output), "mute": bool(out.mute)})
+        out[names.USER_OUTPUT_KEY] = 1
+        ours = tree.nodes.new("ShaderNodeOutputWorld")
+        ours.name = ours.label = OUTPUT
+        ours[names.TAG] = names.NODE_VERSION
+        ours.target = "EEVEE"
+        ours.location = (out.location.x + 250, out.location.y - 250)
+        tree.links.new(out.inputs["Surface"].links[0].from_socket, ours.inputs["Surface"])
+        if out.inputs["Volume"].links:
+            tree.links.new(out.inputs["Volume"].links[0].from_socket, ours.inputs["Volume"])
+        if out.target == "ALL":
+            out.target = "CYCLES"
+        else:
+            out.mute = True
+        ours.is_active_output = True
+    ours = _our_output(tree)
+    if ours is None or not ours.inputs["Surface"].links:
+        return f"world '{world.name}' lost the add-on's output node; Remove and Set Up again"
+    chain = composite_nodes(world)
+    grp = tree.nodes.new("ShaderNodeGroup")
+    grp.name = grp.label = COMPOSITE_NODE if not chain else f"{COMPOSITE_NODE} {len(chain) + 1}"
+    grp.node_tree = group
+    grp[names.TAG] = names.NODE_VERSION
+    grp.location = (ours.location.x - 200, ours.location.y - 150 * (len(chain) + 1))
+    tree.links.new(ours.inputs["Surface"].links[0].from_socket, grp.inputs["Shader"])
+    tree.links.new(grp.outputs["Shader"], ours.inputs["Surface"])
+    return None
+
+
+def is_stale(world):
+    return any(n.get(names.TAG) != names.NODE_VERSION for n in composite_nodes(world))
+
+
+def detach(world, group):
+    """Take one volume's world composite out; the last one out unwraps the world."""
+    chain = composite_nodes(world)
+    mine = [n for n in chain if n.node_tree is group]
+    if not mine:
+        return
+    if len(chain) == len(mine):
+        unwrap(world)
+        return
+    tree = world.node_tree
+    for grp in mine:
+        src = grp.inputs["Shader"].links[0].from_socket if grp.inputs["Shader"].links else None
+        targets = [link.to_socket for link in grp.outputs["Shader"].links]
+        tree.nodes.remove(grp)
+        if src is not None:
+            for t in targets:
+                tree.links.new(src, t)
+
+
+def unwrap(world):
+    if not is_wrapped(world):
+        return
+    rec = json.loads(world[names.WRAP_KEY])
+    tree = world.node_tree
+    if tree is not None:
+        for n in [n for n in tree.nodes if n.get(names.TAG) is not None]:
+            tree.nodes.remove(n)
+        out = user_output(world)
+        if out is not None:
+            if names.USER_OUTPUT_KEY in out:
+                del out[names.USER_OUTPUT_KEY]
+            out.target = rec["target"]
+            out.mute = rec.get("mute", False)
+            if rec["active"]:
+                out.is_active_output = True
+    del world[names.WRAP_KEY]
