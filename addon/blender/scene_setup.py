@@ -122,8 +122,8 @@ def _wrap_world(scene, obj, sampler, reports):
         world = bpy.data.worlds.new(names.PREFIX + "world")
         names.tag(world)
         names.mark_part(world, state.identity(scene, create=True), None, "world")
-        if world.node_tree is None:
-            world.use_nodes = True
+        if world.node_tree is None or bpy.app.version < (5, 0, 0):
+            world.use_nodes = True      # (always on in Blender 5, needed on 4.2)
         bg = next((n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground"), None)
         if bg is not None:
             bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)

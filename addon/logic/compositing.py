@@ -104,6 +104,8 @@ def choose(facts):
     if not facts.get("rendering"):
         return False, "the viewport shows the hull"
     for key, why in (("other_engine", "not an Eevee render"),
+                     # (a baked sequence's grid size per frame is in its files, not in the state)
+                     ("baked", "the ray-volumes are baked"),
                      ("film_transparent", "the film is transparent (the world is not drawn)"),
                      ("panoramic", "the camera is panoramic"),
                      ("no_world", "the scene has no world"),

@@ -43,6 +43,8 @@ def _scene(tmp_path):
     # to one side, the sky of a world with a colour of its own.
     S.mesh_object("plane", "Wall", wall, location=(0.6, 4.0, 0.0), rotation=(1.5708, 0, 0.2), scale=(3, 2, 1))
     world = bpy.data.worlds.new("Sky")
+    if world.node_tree is None or bpy.app.version < (5, 0, 0):
+        world.use_nodes = True      # (always on in Blender 5, needed on 4.2)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.5, 0.45, 0.3, 1)
     scene.world = world
     S.camera((1.5, -6.0, 1.0), (0.3, 0.0, 0.1), lens=40)

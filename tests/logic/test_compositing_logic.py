@@ -116,7 +116,7 @@ def test_choose_says_why_the_hull_stays():
     ok = {"rendering": True}
     assert compositing.choose(ok) == (True, "")
     assert compositing.choose({"rendering": False})[0] is False
-    for key in ("other_engine", "film_transparent", "panoramic", "no_world", "slices", "coloured"):
+    for key in ("other_engine", "baked", "film_transparent", "panoramic", "no_world", "slices", "coloured"):
         direct, why = compositing.choose(dict(ok, **{key: True}))
         assert not direct and why
     direct, why = compositing.choose(dict(ok, unwrapped="'Wall'"))

@@ -73,10 +73,12 @@ def _surfaces(scene, depsgraph):
 def facts(scene, depsgraph, cam, vols, unbuilt, rendering):
     """What decides direct compositing for this frame (logic/compositing.choose)."""
     f = {"rendering": rendering, "other_engine": scene.render.engine not in EEVEE,
+         "baked": any(getattr(state.part(bpy.data.images, scene, h.get(names.VOLUME_KEY), "atlas"), "source",
+                              "GENERATED") == "SEQUENCE" for h, *_ in vols),
          "film_transparent": scene.render.film_transparent,
          "panoramic": cam.data.type == "PANO",
          "no_world": scene.world is None}
-    if not f["rendering"] or f["other_engine"] or f["film_transparent"] or f["panoramic"]:
+    if not f["rendering"] or f["other_engine"] or f["baked"] or f["film_transparent"] or f["panoramic"]:
         return f
     if unbuilt:
         f["unbuilt"] = f"'{unbuilt[0]}'"

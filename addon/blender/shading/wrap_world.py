@@ -7,6 +7,8 @@ Until a render turns direct compositing on (RV_direct), each group passes the ba
 """
 import json
 
+import bpy
+
 from .. import names
 
 OUTPUT = names.PREFIX + "world_output"
@@ -64,13 +66,13 @@ def wrap(world, group):
         return None
     if uses(world, group):
         return None
-    if world.node_tree is None:
-        return f"world '{world.name}' does not use nodes; the hull composites the fog over it"
+    if world.node_tree is None or (bpy.app.version < (5, 0, 0) and not world.use_nodes):
+        return f"world '{world.name}' does not use nodes; renders composite the fog over it with the hull"
     tree = world.node_tree
     if not is_wrapped(world):
         out = _active_output(tree)
         if out is None or not out.inputs["Surface"].links:
-            return f"world '{world.name}' has no surface output; the hull composites the fog over it"
+            return f"world '{world.name}' has no surface output; renders composite the fog over it with the hull"
         world[names.WRAP_KEY] = json.dumps({"output": out.name, "target": out.target,
                                             "active": bool(out.is_active_output), "mute": bool(out.mute)})
         out[names.USER_OUTPUT_KEY] = 1
