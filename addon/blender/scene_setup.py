@@ -471,21 +471,15 @@ def remove(scene):
     sid = state.identity(scene)
     others = state.scenes_setup_besides(scene)
     alone = not others
-    composites = [g for g in bpy.data.node_groups if _mine(g, sid, alone) and g.get(names.KIND_KEY) == "composite"]
-    for mat in bpy.data.materials:
-        if alone and wrap_materials.is_wrapped(mat):
-            wrap_materials.unwrap(mat)
-            continue
-        for g in composites:
-            wrap_materials.detach(mat, g)
-    world_groups = [g for g in bpy.data.node_groups if _mine(g, sid, alone)
-                    and g.get(names.KIND_KEY) == "world_composite"]
-    for world in bpy.data.worlds:
-        if alone and wrap_world.is_wrapped(world):
-            wrap_world.unwrap(world)
-            continue
-        for g in world_groups:
-            wrap_world.detach(world, g)
+    for items, wrapping, kind in ((bpy.data.materials, wrap_materials, "composite"),
+                                  (bpy.data.worlds, wrap_world, "world_composite")):
+        groups = [g for g in bpy.data.node_groups if _mine(g, sid, alone) and g.get(names.KIND_KEY) == kind]
+        for idb in items:
+            if alone and wrapping.is_wrapped(idb):
+                wrapping.unwrap(idb)
+                continue
+            for g in groups:
+                wrapping.detach(idb, g)
     ids = {db.get(names.VOLUME_KEY) for attr in PART_COLLECTIONS for db in getattr(bpy.data, attr)
            if _mine(db, sid, alone)} - {None}
     mesh_index.clear(bpy.data.objects, None if alone else ids)

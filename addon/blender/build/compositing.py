@@ -61,7 +61,10 @@ def _surfaces(scene, depsgraph):
     the depsgraph's instances (collections, particles, geometry nodes)."""
     for o in scene.objects:
         if o.type in GEOMETRY and not names.tagged(o) and not o.hide_render and o.visible_camera:
-            yield o, world_corners(o), [s.material for s in o.material_slots]
+            # The evaluated object's materials: geometry nodes may set others than its slots hold.
+            ev = o.evaluated_get(depsgraph)
+            yield o, world_corners(o), [s.material.original if s.material is not None else None
+                                        for s in ev.material_slots]
     for inst in depsgraph.object_instances:
         ob = inst.object
         if inst.is_instance and ob.type in GEOMETRY and not names.tagged(ob.original) \

@@ -6,9 +6,8 @@ the material (custom property WRAP_KEY) so unwrap() restores it exactly, also af
 """
 import json
 
-from . import node_groups
+from . import node_groups, output_record, surface_alpha
 from .. import names
-from . import surface_alpha
 from .material_read import active_output
 
 
@@ -16,23 +15,8 @@ def is_wrapped(material):
     return names.WRAP_KEY in material
 
 
-def _record(material, out_node):
-    material[names.WRAP_KEY] = json.dumps({"output": out_node.name, "target": out_node.target,
-                                           "active": bool(out_node.is_active_output),
-                                           "mute": bool(out_node.mute)})
-    out_node[names.USER_OUTPUT_KEY] = 1     # the user may rename it; the mark goes with the node
-
-
-def user_output(material):
-    """The user's Material Output that wrapping retargeted: by its mark, else by its recorded name."""
-    tree = material.node_tree
-    if tree is None or not is_wrapped(material):
-        return None
-    marked = [n for n in tree.nodes if n.get(names.USER_OUTPUT_KEY) is not None]
-    if marked:
-        return marked[0]
-    rec = json.loads(material[names.WRAP_KEY])
-    return tree.nodes.get(rec["output"])
+user_output = output_record.user_output
+unwrap = output_record.unwrap
 
 
 def hide_from_eevee(material):
@@ -42,11 +26,8 @@ def hide_from_eevee(material):
     out = active_output(material.node_tree, "EEVEE")
     if out is None:
         return None
-    _record(material, out)
-    if out.target == "ALL":
-        out.target = "CYCLES"
-    else:  # an Eevee-only output: keep it, but it must stop being used (recorded above)
-        out.mute = True
+    output_record.record(material, out)
+    output_record.retarget(out)     # (an Eevee-only output is kept, muted: recorded above)
     return out
 
 
@@ -230,15 +211,12 @@ def wrap_surface(material, composite):
         return False, f"material '{material.name}' has no surface output; left as it is"
     surf = out.inputs["Surface"].links[0].from_socket
     tp = surface_alpha.transmittance(tree, out)   # nodes it adds are tagged: unwrap removes them
-    _record(material, out)
+    output_record.record(material, out)
     if not hasattr(tp, "links"):
         rec = json.loads(material[names.WRAP_KEY])
         rec["transmittance"] = float(tp)
         material[names.WRAP_KEY] = json.dumps(rec)
-    if out.target == "ALL":
-        out.target = "CYCLES"
-    else:
-        out.mute = True
+    output_record.retarget(out)
     grp = _composite_node(tree, composite, COMPOSITE_NODE, (out.location.x, out.location.y - 250))
     _feed_transmittance(tree, grp, tp)
     new_out = tree.nodes.new("ShaderNodeOutputMaterial")
@@ -276,22 +254,3 @@ def is_stale(material):
         return False
     grp = material.node_tree.nodes.get(names.PREFIX + "composite")
     return grp is None or grp.get(names.TAG) != names.NODE_VERSION
-
-
-def unwrap(material):
-    if not is_wrapped(material):
-        return
-    rec = json.loads(material[names.WRAP_KEY])
-    tree = material.node_tree
-    if tree is not None:
-        for n in [n for n in tree.nodes if n.get(names.TAG) is not None]:
-            tree.nodes.remove(n)
-        out = user_output(material)
-        if out is not None:
-            if names.USER_OUTPUT_KEY in out:
-                del out[names.USER_OUTPUT_KEY]
-            out.target = rec["target"]
-            out.mute = rec.get("mute", False)
-            if rec["active"]:
-                out.is_active_output = True
-    del material[names.WRAP_KEY]

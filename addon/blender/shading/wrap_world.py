@@ -5,41 +5,28 @@ an Eevee output of ours (tagged) takes what it was wired to through one world co
 volume. The record on the world (WRAP_KEY) lets unwrap() restore it exactly, also after a reload.
 Until a render turns direct compositing on (RV_direct), each group passes the background through.
 """
-import json
-
 import bpy
 
 from .. import names
+from . import output_record
 
 OUTPUT = names.PREFIX + "world_output"
 COMPOSITE_NODE = names.PREFIX + "world_composite"
 
 
-def is_wrapped(world):
-    return world is not None and names.WRAP_KEY in world
+is_wrapped = output_record.is_wrapped
+user_output = output_record.user_output
+unwrap = output_record.unwrap
 
 
 def _active_output(tree):
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld" and n.get(names.TAG) is None]
-    for target in ("EEVEE", "ALL"):
-        for n in outs:
-            if n.target == target and n.is_active_output:
-                return n
-    for target in ("EEVEE", "ALL"):
-        for n in outs:
-            if n.target == target:
-                return n
+    for pool in ([n for n in outs if n.is_active_output], outs):
+        for target in ("EEVEE", "ALL"):
+            for n in pool:
+                if n.target == target:
+                    return n
     return None
-
-
-def user_output(world):
-    tree = world.node_tree
-    if tree is None or not is_wrapped(world):
-        return None
-    marked = [n for n in tree.nodes if n.get(names.USER_OUTPUT_KEY) is not None]
-    if marked:
-        return marked[0]
-    return tree.nodes.get(json.loads(world[names.WRAP_KEY])["output"])
 
 
 def composite_nodes(world):
@@ -73,9 +60,7 @@ def wrap(world, group):
         out = _active_output(tree)
         if out is None or not out.inputs["Surface"].links:
             return f"world '{world.name}' has no surface output; renders composite the fog over it with the hull"
-        world[names.WRAP_KEY] = json.dumps({"output": out.name, "target": out.target,
-                                            "active": bool(out.is_active_output), "mute": bool(out.mute)})
-        out[names.USER_OUTPUT_KEY] = 1
+        output_record.record(world, out)
         ours = tree.nodes.new("ShaderNodeOutputWorld")
         ours.name = ours.label = OUTPUT
         ours[names.TAG] = names.NODE_VERSION
@@ -84,10 +69,7 @@ def wrap(world, group):
         tree.links.new(out.inputs["Surface"].links[0].from_socket, ours.inputs["Surface"])
         if out.inputs["Volume"].links:
             tree.links.new(out.inputs["Volume"].links[0].from_socket, ours.inputs["Volume"])
-        if out.target == "ALL":
-            out.target = "CYCLES"
-        else:
-            out.mute = True
+        output_record.retarget(out)
         ours.is_active_output = True
     ours = _our_output(tree)
     if ours is None or not ours.inputs["Surface"].links:
@@ -124,22 +106,3 @@ def detach(world, group):
         if src is not None:
             for t in targets:
                 tree.links.new(src, t)
-
-
-def unwrap(world):
-    if not is_wrapped(world):
-        return
-    rec = json.loads(world[names.WRAP_KEY])
-    tree = world.node_tree
-    if tree is not None:
-        for n in [n for n in tree.nodes if n.get(names.TAG) is not None]:
-            tree.nodes.remove(n)
-        out = user_output(world)
-        if out is not None:
-            if names.USER_OUTPUT_KEY in out:
-                del out[names.USER_OUTPUT_KEY]
-            out.target = rec["target"]
-            out.mute = rec.get("mute", False)
-            if rec["active"]:
-                out.is_active_output = True
-    del world[names.WRAP_KEY]
