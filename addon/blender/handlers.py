@@ -27,6 +27,7 @@ def update_scene(scene, depsgraph, tidy=False):
         built = scene_setup.refresh(scene, depsgraph, tidy=tidy)
     except Exception as e:  # noqa: BLE001 (a handler never raises into Blender)
         scene_setup.errors(scene)[:] = [scene_setup.failure(scene.name, e, setup=False)]
+        compositing.switch(scene, False)    # the last builds stay: drawn as they were, by their hulls
         return 0
     finally:
         _busy = False
