@@ -3,7 +3,6 @@ import traceback
 
 import bpy
 import numpy as np
-from mathutils import Vector
 
 from ..logic import camera_math
 from ..logic import compositing as logic_compositing
@@ -80,7 +79,7 @@ def _hull(scene, obj, sampler):
 
 
 def _world_box(obj):
-    pts = np.array([(obj.matrix_world @ Vector(c))[:] for c in obj.bound_box])
+    pts = compositing.world_corners(obj)
     return pts.min(axis=0), pts.max(axis=0)
 
 
@@ -381,8 +380,7 @@ def _replace_legacy():
     return [f"{len(old)} datablocks made by an older version of the add-on were replaced"]
 
 
-def hulls(scene):
-    return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
+hulls = state.hulls
 
 
 def _note_errors(ss, errors):

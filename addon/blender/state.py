@@ -148,6 +148,11 @@ def volumes_by_id(scene):
     return {identity(o): o for o in scene.objects if o.type == "VOLUME" and identity(o) is not None}
 
 
+def hulls(scene):
+    """The scene's hull objects (one per volume or overlap group that has a ray-volume)."""
+    return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
+
+
 def part(collection, scene, volume_id, kind):
     """The datablock of `collection` (bpy.data.images, ...) that the add-on made for this scene's
     volume, of this kind, or None. Found by the ids it carries, whatever it is called now."""

@@ -18,10 +18,6 @@ GEOMETRY = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", 
 EEVEE = {"BLENDER_EEVEE", "BLENDER_EEVEE_NEXT"}
 
 
-def _hulls(scene):
-    return [o for o in scene.objects if names.tagged(o) and names.SOURCE_KEY in o]
-
-
 def world_corners(obj, matrix_world=None):
     m = camera_math.as_matrix(obj.matrix_world if matrix_world is None else matrix_world)
     pts = np.array([tuple(c) for c in obj.bound_box], dtype=np.float64)
@@ -34,7 +30,7 @@ def _volumes(scene, depsgraph):
     out, unbuilt = [], []
     by_id = state.volumes_by_id(scene)
     ss = state.of_scene(scene)
-    for hull in _hulls(scene):
+    for hull in state.hulls(scene):
         vid = hull.get(names.VOLUME_KEY)
         obj, vs = by_id.get(vid), ss.volumes.get(vid)
         if obj is None or vs is None or vs.a2o is None or vs.shape is None:
@@ -138,7 +134,7 @@ def update(scene, depsgraph, rendering):
 
 def switch(scene, direct):
     """The hulls drawn or not, and the groups' RV_direct, together."""
-    for hull in _hulls(scene):
+    for hull in state.hulls(scene):
         if hull.hide_render != direct:
             hull.hide_render = direct
         vid = hull.get(names.VOLUME_KEY)

@@ -1,10 +1,10 @@
 """bpy material node tree -> the plain description that logic/material_eval.py evaluates."""
 
 
-def active_output(tree, engine):
-    """The Material Output a given engine ('CYCLES' or 'EEVEE') uses, or None."""
-    outs = [n for n in tree.nodes
-            if n.bl_idname == "ShaderNodeOutputMaterial" and n.target in ("ALL", engine)]
+def active_output(tree, engine, idname="ShaderNodeOutputMaterial"):
+    """The output node (a Material Output; a World Output with that idname) a given engine
+    ('CYCLES' or 'EEVEE') uses, or None."""
+    outs = [n for n in tree.nodes if n.bl_idname == idname and n.target in ("ALL", engine)]
     for n in outs:
         if n.is_active_output:
             return n

@@ -53,3 +53,12 @@ def unwrap(idb):
             if rec["active"]:
                 out.is_active_output = True
     del idb[names.WRAP_KEY]
+
+
+def bypass(tree, keep_input, output):
+    """Feed what `output` fed from what fed `keep_input` (a node taken out of a chain)."""
+    src = keep_input.links[0].from_socket if keep_input.links else None
+    targets = [link.to_socket for link in output.links]
+    if src is not None:
+        for t in targets:
+            tree.links.new(src, t)

@@ -152,13 +152,9 @@ def detach(material, composite):
 
 def _bypass(tree, node, keep_input, output):
     """Feed what `output` fed from what fed `keep_input`, and drop `node` if it is not a group."""
-    src = keep_input.links[0].from_socket if keep_input.links else None
-    targets = [link.to_socket for link in output.links]
+    output_record.bypass(tree, keep_input, output)
     if node.bl_idname != "ShaderNodeGroup":
         tree.nodes.remove(node)
-    if src is not None:
-        for t in targets:
-            tree.links.new(src, t)
 
 
 def surface_changed(material):

@@ -9,6 +9,7 @@ import bpy
 
 from .. import names
 from . import output_record
+from .material_read import active_output
 
 OUTPUT = names.PREFIX + "world_output"
 COMPOSITE_NODE = names.PREFIX + "world_composite"
@@ -17,16 +18,6 @@ COMPOSITE_NODE = names.PREFIX + "world_composite"
 is_wrapped = output_record.is_wrapped
 user_output = output_record.user_output
 unwrap = output_record.unwrap
-
-
-def _active_output(tree):
-    outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld" and n.get(names.TAG) is None]
-    for pool in ([n for n in outs if n.is_active_output], outs):
-        for target in ("EEVEE", "ALL"):
-            for n in pool:
-                if n.target == target:
-                    return n
-    return None
 
 
 def composite_nodes(world):
@@ -57,7 +48,7 @@ def wrap(world, group):
         return f"world '{world.name}' does not use nodes; renders composite the fog over it with the hull"
     tree = world.node_tree
     if not is_wrapped(world):
-        out = _active_output(tree)
+        out = active_output(tree, "EEVEE", "ShaderNodeOutputWorld")
         if out is None or not out.inputs["Surface"].links:
             return f"world '{world.name}' has no surface output; renders composite the fog over it with the hull"
         output_record.record(world, out)
@@ -100,9 +91,5 @@ def detach(world, group):
         return
     tree = world.node_tree
     for grp in mine:
-        src = grp.inputs["Shader"].links[0].from_socket if grp.inputs["Shader"].links else None
-        targets = [link.to_socket for link in grp.outputs["Shader"].links]
+        output_record.bypass(tree, grp.inputs["Shader"], grp.outputs["Shader"])
         tree.nodes.remove(grp)
-        if src is not None:
-            for t in targets:
-                tree.links.new(src, t)
