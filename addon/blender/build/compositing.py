@@ -111,6 +111,9 @@ def facts(scene, depsgraph, cam, vols, unbuilt, rendering):
 
 def update(scene, depsgraph, rendering):
     """Constants, the choice and the switch for this frame. rendering: a final render is starting."""
+    if not rendering:       # the viewport: the hull; the constants are only read while direct
+        switch(scene, False)
+        return
     cam = volume_update.active_camera(scene)
     if cam is None or cam.type != "CAMERA":     # (refresh reports the camera problem)
         switch(scene, False)
@@ -126,10 +129,9 @@ def update(scene, depsgraph, rendering):
             ray = compositing.ray_constants(a2w, cmw, cam.data.type == "ORTHO", frame)
             for g in (composite, world_group):
                 if _has_nodes(g):
-                    node_groups.set_ray_constants(g, ray, hi, direct)
+                    node_groups.set_ray_constants(g, ray, hi)
     switch(scene, direct)
-    if rendering:
-        state.of_scene(scene).compositing = (direct, why)
+    state.of_scene(scene).compositing = (direct, why)
 
 
 def switch(scene, direct):

@@ -335,9 +335,10 @@ def composite_group(scene, volume_object, sampler):
     return g
 
 
-def set_ray_constants(group, ray, box_hi, direct):
+def set_ray_constants(group, ray, box_hi):
     """Direct compositing's per-frame values in a composite or world composite group, in place
-    (only those that changed: each write is a depsgraph update)."""
+    (only those that changed: each write is a depsgraph update). RV_direct is the switch's
+    (build/compositing.switch)."""
     nodes = group.nodes
 
     def put(sock, v):
@@ -346,7 +347,6 @@ def set_ray_constants(group, ray, box_hi, direct):
         if cur != v:
             sock.default_value = v
 
-    put(nodes["RV_direct"].outputs[0], 1.0 if direct else 0.0)
     put(nodes["RV_ray_k"].outputs[0], ray["k"])
     for name, v in (("RV_ray_e", ray["eye"]), ("RV_box", box_hi), ("RV_ray_o", ray["origin"]),
                     ("RV_ray_ou", ray["origin_u"]), ("RV_ray_ov", ray["origin_v"]),
